@@ -1,0 +1,96 @@
+cmake_minimum_required(VERSION 3.25)
+project(seamtrack VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Real-time laser seam tracking for robotic arc welding")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+option(SEAMTRACK_WERROR "Treat warnings as errors" ON)
+option(SEAMTRACK_BUILD_TESTS "Build the tests" ON)
+option(SEAMTRACK_BUILD_BENCHMARKS "Build the benchmarks" ON)
+set(SEAMTRACK_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
+
+# Warnings for our own targets only (third-party headers come in as SYSTEM through
+# their imported targets).
+add_library(seamtrack_warnings INTERFACE)
+target_compile_options(seamtrack_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
+  -Wunused -Woverloaded-virtual -Wconversion -Wsign-conversion -Wnull-dereference
+  -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough
+  $<$<BOOL:${SEAMTRACK_WERROR}>:-Werror>)
+if(SEAMTRACK_SANITIZE)
+  add_compile_options(-fsanitize=${SEAMTRACK_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${SEAMTRACK_SANITIZE})
+endif()
+
+# ---- dependencies (all from Debian packages; see tools/install-deps) ----
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(yaml-cpp REQUIRED)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
+
+configure_file(include/seamtrack/version.hpp.in ${CMAKE_BINARY_DIR}/generated/seamtrack/version.hpp @ONLY)
+
+# ---- core: pure algorithms, no threads, clocks or I/O ----
+file(GLOB_RECURSE SEAMTRACK_CORE_SOURCES CONFIGURE_DEPENDS src/core/*.cpp)
+add_library(seamtrack_core STATIC ${SEAMTRACK_CORE_SOURCES})
+target_include_directories(seamtrack_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(seamtrack_core PUBLIC Eigen3::Eigen PRIVATE seamtrack_warnings)
+
+# ---- config: typed cell configuration loaded from YAML, with validation ----
+file(GLOB_RECURSE SEAMTRACK_CONFIG_SOURCES CONFIGURE_DEPENDS src/config/*.cpp)
+add_library(seamtrack_config STATIC ${SEAMTRACK_CONFIG_SOURCES})
+target_link_libraries(seamtrack_config PUBLIC seamtrack_core PRIVATE yaml-cpp seamtrack_warnings)
+
+# ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
+file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
+add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
+target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config spdlog::spdlog fmt::fmt Threads::Threads
+                      PRIVATE seamtrack_warnings)
+if(SYSTEMD_FOUND)
+  target_link_libraries(seamtrack_runtime PRIVATE PkgConfig::SYSTEMD)
+  target_compile_definitions(seamtrack_runtime PRIVATE SEAMTRACK_HAVE_SYSTEMD=1)
+endif()
+
+# ---- HAL backends: one library each, built when its dependency is found ----
+set(SEAMTRACK_BACKEND_SUMMARY "")
+add_subdirectory(hal)
+
+# ---- programs ----
+add_executable(seamtrackd src/programs/seamtrackd.cpp)
+target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
+add_executable(seamtrack src/programs/seamtrack.cpp)
+target_link_libraries(seamtrack PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
+
+if(SEAMTRACK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+message(STATUS "")
+message(STATUS "seamtrack ${PROJECT_VERSION} configuration summary")
+message(STATUS "  build type        : ${CMAKE_BUILD_TYPE}")
+message(STATUS "  sanitizers        : ${SEAMTRACK_SANITIZE}")
+message(STATUS "  OpenCV            : ${OpenCV_VERSION}")
+message(STATUS "  journald logging  : ${SYSTEMD_FOUND}")
+message(STATUS "  HAL backends      :")
+foreach(line IN LISTS SEAMTRACK_BACKEND_SUMMARY)
+  message(STATUS "    ${line}")
+endforeach()
+message(STATUS "  tests             : ${SEAMTRACK_BUILD_TESTS}")
+message(STATUS "")

@@ -1,0 +1,32 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
+file(GLOB SEAMTRACK_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+add_executable(seamtrack_unit_tests ${SEAMTRACK_UNIT_TEST_SOURCES})
+target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime seamtrack_config seamtrack_core
+                      ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
+target_compile_definitions(seamtrack_unit_tests PRIVATE
+  SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+gtest_discover_tests(seamtrack_unit_tests TEST_PREFIX "unit." DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS "unit")
+
+# Program-level tests: run the built binaries as a user would (see programs/*.sh).
+file(GLOB SEAMTRACK_PROGRAM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/programs/*.sh)
+foreach(script IN LISTS SEAMTRACK_PROGRAM_TESTS)
+  get_filename_component(name ${script} NAME_WE)
+  add_test(NAME program.${name}
+           COMMAND bash ${script} ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(program.${name} PROPERTIES LABELS "program" TIMEOUT 120)
+endforeach()
+
+if(SEAMTRACK_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  file(GLOB SEAMTRACK_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+  if(SEAMTRACK_BENCH_SOURCES)
+    add_executable(seamtrack_bench ${SEAMTRACK_BENCH_SOURCES})
+    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime seamtrack_core ${OpenCV_LIBS}
+                          benchmark::benchmark benchmark::benchmark_main)
+  endif()
+endif()
