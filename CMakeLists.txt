@@ -60,7 +60,7 @@ target_link_libraries(seamtrack_config PUBLIC seamtrack_core PRIVATE yaml-cpp se
 # ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
-target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config spdlog::spdlog fmt::fmt Threads::Threads
+target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config seamtrack_hal_sim seamtrack_hal spdlog::spdlog fmt::fmt Threads::Threads
                       PRIVATE seamtrack_warnings)
 if(SYSTEMD_FOUND)
   target_link_libraries(seamtrack_runtime PRIVATE PkgConfig::SYSTEMD)
@@ -74,8 +74,10 @@ add_subdirectory(hal)
 # ---- programs ----
 add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
-add_executable(seamtrack src/programs/seamtrack.cpp)
-target_link_libraries(seamtrack PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
+file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
+add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
+target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim ${OpenCV_LIBS} CLI11::CLI11
+                      nlohmann_json::nlohmann_json seamtrack_warnings)
 
 if(SEAMTRACK_BUILD_TESTS)
   enable_testing()

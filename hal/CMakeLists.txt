@@ -7,6 +7,11 @@ function(seamtrack_backend_status name state)
   set(SEAMTRACK_BACKEND_SUMMARY ${SEAMTRACK_BACKEND_SUMMARY} "${name}: ${state}" PARENT_SCOPE)
 endfunction()
 
+# The interfaces' small implementation part (status names, the wall clock).
+file(GLOB SEAMTRACK_HAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+add_library(seamtrack_hal STATIC ${SEAMTRACK_HAL_SOURCES})
+target_link_libraries(seamtrack_hal PUBLIC seamtrack_core PRIVATE seamtrack_warnings)
+
 pkg_check_modules(ARAVIS QUIET IMPORTED_TARGET aravis-0.8)
 pkg_check_modules(MODBUS QUIET IMPORTED_TARGET libmodbus)
 

@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 file(GLOB SEAMTRACK_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(seamtrack_unit_tests ${SEAMTRACK_UNIT_TEST_SOURCES})
-target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime seamtrack_config seamtrack_core
+target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_core
                       ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
 target_compile_definitions(seamtrack_unit_tests PRIVATE
   SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -26,7 +26,7 @@ if(SEAMTRACK_BUILD_BENCHMARKS)
   file(GLOB SEAMTRACK_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
   if(SEAMTRACK_BENCH_SOURCES)
     add_executable(seamtrack_bench ${SEAMTRACK_BENCH_SOURCES})
-    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime seamtrack_core ${OpenCV_LIBS}
+    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
                           benchmark::benchmark benchmark::benchmark_main)
   endif()
 endif()

@@ -30,6 +30,16 @@ Target detect_target() {
                        static_cast<std::uint64_t>(st.st_ino));
 }
 
+Settings settings_from(const config::LoggingConfig& c) {
+  Settings s;
+  // config::to_string(LogLevel) spells spdlog's level names.
+  s.level = parse_level(config::to_string(c.level)).value_or(spdlog::level::info);
+  s.rate_limit_s = c.rate_limit_s;
+  s.queue_size = static_cast<std::size_t>(c.queue_size);
+  s.file = c.file.value_or("");
+  return s;
+}
+
 std::optional<spdlog::level::level_enum> parse_level(std::string_view n) {
   if (n == "trace") return spdlog::level::trace;
   if (n == "debug") return spdlog::level::debug;

@@ -4,6 +4,8 @@
 // (a full queue drops the oldest message). Real-time threads never call spdlog at all:
 // each owns an RtLogChannel, a fixed-capacity lock-free SPSC ring of fixed-size records
 // formatted without allocation; the LogPump thread drains the channels into spdlog.
+#include "seamtrack/config/cell_config.hpp"
+
 #include <spdlog/spdlog.h>
 
 #include <fmt/format.h>
@@ -29,6 +31,9 @@ struct Settings {
   std::size_t queue_size = 8192;    // async logger queue (messages)
   std::string file;                 // optional extra log file ("" = none)
 };
+
+/// The logging section of a cell config as logger settings.
+Settings settings_from(const config::LoggingConfig& c);
 
 /// journald when JOURNAL_STREAM is set and names the device:inode of our stderr (systemd's
 /// documented test), else stderr. `journal_stream` and the stderr identity are parameters so

@@ -1,0 +1,205 @@
+#include "seamtrack/sim/sim_cell.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace seamtrack::sim {
+
+ImagingParams imaging_params(const config::CellConfig& cell, const Scenario& sc) {
+  ImagingParams p;
+  const ImagingSpec& im = sc.imaging;
+  p.seed = sc.seed;
+  p.stripe_fwhm_px = im.stripe_width_px > 0 ? im.stripe_width_px
+                     : (cell.camera.sim && cell.camera.sim->stripe_width_px > 0) ? cell.camera.sim->stripe_width_px
+                                                                                 : 6.0;
+  p.peak_gray = im.peak_gray;
+  p.background_gray = im.background_gray;
+  p.pixel_noise = im.pixel_noise;
+  p.speckle = im.speckle;
+  p.arc_glare = im.arc_glare;
+  p.spatter = im.spatter;
+  p.reflections = im.reflections;
+  p.hole_probability = im.holes;
+  p.jump_probability = im.jumps;
+  p.corrupt_frame_ratio = im.corrupt_frame_ratio;
+  return p;
+}
+
+// The simulated laser camera: frames at the configured rate, rendered with the robot's true
+// pose at each frame's time, cropped to the ROI; stalls and disconnects from the fault script.
+class SimCamera final : public hal::Camera {
+ public:
+  explicit SimCamera(SimCell& cell) : cell_(cell) {}
+
+  hal::StartupStatus open(const hal::CameraSettings& s) override {
+    const auto& cam = cell_.cell_.camera;
+    if (s.roi_width_px <= 0 || s.roi_height_px <= 0 || s.roi_x_px < 0 || s.roi_y_px < 0 ||
+        s.roi_x_px + s.roi_width_px > cam.width_px || s.roi_y_px + s.roi_height_px > cam.height_px) {
+      return hal::StartupStatus::failure("sim camera: ROI " + std::to_string(s.roi_width_px) + "x" +
+                                         std::to_string(s.roi_height_px) + "+" + std::to_string(s.roi_x_px) +
+                                         "+" + std::to_string(s.roi_y_px) + " does not fit the " +
+                                         std::to_string(cam.width_px) + "x" + std::to_string(cam.height_px) +
+                                         " sensor");
+    }
+    if (!(s.frame_rate_hz > 0) || !std::isfinite(s.frame_rate_hz)) {
+      return hal::StartupStatus::failure("sim camera: frame rate must be a positive number of Hz");
+    }
+    settings_ = s;
+    full_roi_ = s.roi_x_px == 0 && s.roi_y_px == 0 && s.roi_width_px == cam.width_px &&
+                s.roi_height_px == cam.height_px;
+    if (!full_roi_) full_.allocate(cam.width_px, cam.height_px);
+    opened_ = true;
+    return hal::StartupStatus::success();
+  }
+
+  hal::StartupStatus start() override {
+    if (!opened_) return hal::StartupStatus::failure("sim camera: start() before open()");
+    t0_ = cell_.clock_.now_s();
+    next_index_ = 0;
+    streaming_ = true;
+    return hal::StartupStatus::success();
+  }
+
+  void stop() noexcept override { streaming_ = false; }
+  int width() const noexcept override { return settings_.roi_width_px; }
+  int height() const noexcept override { return settings_.roi_height_px; }
+  const char* last_error() const noexcept override { return error_; }
+
+  hal::CameraStatus grab(double deadline_s, hal::Image8& dst, hal::FrameMeta& meta) noexcept override {
+    hal::Clock& clock = cell_.clock_;
+    if (!streaming_) return fail(hal::CameraStatus::not_streaming, "sim camera: not streaming");
+    if (dst.width != width() || dst.height != height()) {
+      return fail(hal::CameraStatus::error, "sim camera: destination buffer has the wrong size");
+    }
+    if (cell_.faults_.active(FaultType::camera_disconnect, clock.now_s())) {
+      return fail(hal::CameraStatus::disconnected, "sim camera: disconnected (scripted camera_disconnect)");
+    }
+    double t_k = frame_time(next_index_);
+    // Frames that fall in a stall are never delivered: the sequence numbers show the gap.
+    while (t_k <= deadline_s && cell_.faults_.active(FaultType::camera_stall, t_k)) t_k = frame_time(++next_index_);
+    if (t_k > deadline_s) {
+      clock.sleep_until(deadline_s);
+      if (cell_.faults_.active(FaultType::camera_disconnect, deadline_s)) {
+        return fail(hal::CameraStatus::disconnected, "sim camera: disconnected (scripted camera_disconnect)");
+      }
+      return fail(hal::CameraStatus::timeout, "sim camera: no frame before the deadline");
+    }
+    clock.sleep_until(t_k);
+    if (cell_.faults_.active(FaultType::camera_disconnect, t_k)) {
+      return fail(hal::CameraStatus::disconnected, "sim camera: disconnected (scripted camera_disconnect)");
+    }
+    const Transform pose = cell_.robot_->true_pose_at(t_k);
+    hal::Image8& target = full_roi_ ? dst : full_;
+    cell_.render_at(pose, next_index_, s_hint_, target, truth_);
+    if (truth_.stripe_status == StripeStatus::ok) s_hint_ = truth_.s_mm;
+    if (!full_roi_) crop(dst);
+    truth_.frame_index = next_index_;
+    cell_.store_truth(truth_);
+    meta.sequence = next_index_;
+    meta.t_s = t_k;
+    meta.status = hal::CameraStatus::ok;
+    ++next_index_;
+    return hal::CameraStatus::ok;
+  }
+
+ private:
+  double frame_time(std::uint64_t k) const { return t0_ + static_cast<double>(k) / settings_.frame_rate_hz; }
+  hal::CameraStatus fail(hal::CameraStatus s, const char* why) noexcept {
+    error_ = why;
+    return s;
+  }
+  void crop(hal::Image8& dst) const noexcept {
+    for (int y = 0; y < dst.height; ++y) {
+      std::memcpy(dst.row(y), full_.row(y + settings_.roi_y_px) + settings_.roi_x_px,
+                  static_cast<std::size_t>(dst.width));
+    }
+  }
+
+  SimCell& cell_;
+  hal::CameraSettings settings_{};
+  bool opened_ = false, streaming_ = false, full_roi_ = true;
+  double t0_ = 0;
+  std::uint64_t next_index_ = 0;
+  double s_hint_ = 0;
+  hal::Image8 full_;
+  FrameTruth truth_{};
+  const char* error_ = "";
+};
+
+std::unique_ptr<SimCell> SimCell::create(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock,
+                                         std::string& error) {
+  const WorkpieceSpec& w = sc.workpiece;
+  SeamCurveResult curve = SeamCurve::create(w.seam_points_mm);
+  if (!curve.ok()) {
+    error = "workpiece.seam.points_mm: " + curve.error;
+    return nullptr;
+  }
+  JointSpec js;
+  js.type = w.joint;
+  js.groove_angle_rad = w.groove_angle_rad;
+  js.root_gap_mm = w.root_gap_mm;
+  js.thickness_mm = w.thickness_mm;
+  js.plate_half_width_mm = w.plate_width_mm;
+  WorkpieceResult wp = Workpiece::create(std::move(*curve.curve), js, w.up);
+  if (!wp.ok()) {
+    error = "workpiece: " + wp.error;
+    return nullptr;
+  }
+  return std::unique_ptr<SimCell>(new SimCell(cell, sc, clock, std::move(*wp.workpiece)));
+}
+
+SimCell::SimCell(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock, Workpiece wp)
+    : cell_(cell),
+      scenario_(sc),
+      clock_(clock),
+      faults_(sc.faults),
+      workpiece_(std::move(wp)),
+      renderer_(cell.calibration.camera_model(), cell.camera.width_px, cell.camera.height_px,
+                imaging_params(cell, sc)),
+      truth_(kTruthRing),
+      truth_valid_(kTruthRing, false) {
+  robot_ = std::make_unique<SimRobot>(SimRobotParams::from_config(cell.robot, sc.seed), clock_, faults_, start_pose());
+  SimWelderParams wpar;
+  if (cell.welder.sim) {
+    wpar.arc_on_delay_s = cell.welder.sim->arc_on_delay_s;
+    wpar.arc_off_delay_s = cell.welder.sim->arc_off_delay_s;
+  }
+  welder_ = std::make_unique<SimWelder>(wpar, faults_);
+  camera_ = std::make_unique<SimCamera>(*this);
+}
+
+SimCell::~SimCell() = default;
+
+hal::Camera& SimCell::camera() { return *camera_; }
+
+Transform SimCell::start_pose() const {
+  Transform p = workpiece_.tool_pose_on_seam(scenario_.robot.start_s_mm);
+  p.translation() += scenario_.robot.start_offset_mm;
+  return p;
+}
+
+void SimCell::render_at(const Transform& base_T_tool, std::uint64_t frame_index, double s_hint_mm, hal::Image8& out,
+                        FrameTruth& truth) {
+  const Transform base_T_cam = base_T_tool * cell_.calibration.tool_T_camera;
+  const LaserPlane plane = plane_in_base(cell_.calibration.laser_plane, base_T_cam);
+  workpiece_.intersect(plane, s_hint_mm, stripe_);
+  renderer_.render(stripe_, base_T_cam, frame_index, out, truth, Vec3(base_T_tool.translation()));
+}
+
+void SimCell::store_truth(const FrameTruth& t) {
+  std::lock_guard lk(truth_m_);
+  const std::size_t i = static_cast<std::size_t>(t.frame_index % kTruthRing);
+  truth_[i] = t;
+  truth_valid_[i] = true;
+}
+
+bool SimCell::truth_of(std::uint64_t seq, FrameTruth& out) const {
+  std::lock_guard lk(truth_m_);
+  const std::size_t i = static_cast<std::size_t>(seq % kTruthRing);
+  if (!truth_valid_[i] || truth_[i].frame_index != seq) return false;
+  out = truth_[i];
+  return true;
+}
+
+}  // namespace seamtrack::sim

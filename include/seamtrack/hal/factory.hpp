@@ -1,0 +1,33 @@
+#pragma once
+// Creates the cell's HAL backends by the names in its config (camera.backend,
+// robot.backend, welder.backend). Start-up only: may allocate and fails with a message.
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/hal/camera.hpp"
+#include "seamtrack/hal/clock.hpp"
+#include "seamtrack/hal/robot.hpp"
+#include "seamtrack/hal/welder.hpp"
+
+#include <memory>
+#include <string>
+
+namespace seamtrack::hal {
+
+/// The three devices of a cell. The pointers stay valid as long as this object lives
+/// (`owner` keeps whatever they belong to, e.g. the simulated cell).
+struct Backends {
+  Camera* camera = nullptr;
+  Robot* robot = nullptr;
+  Welder* welder = nullptr;
+  std::shared_ptr<void> owner;
+  explicit operator bool() const { return camera && robot && welder; }
+};
+
+/// The camera settings the cell config asks for.
+CameraSettings camera_settings(const config::CameraConfig& c);
+
+/// Creates the backends. On failure returns empty Backends and sets `error` to a message
+/// naming the backend and what is wrong (an unbuilt backend, a sim camera without a sim
+/// robot, a scenario that does not load, ...).
+Backends create_backends(const config::CellConfig& cell, Clock& clock, std::string& error);
+
+}  // namespace seamtrack::hal

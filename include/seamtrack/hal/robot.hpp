@@ -1,0 +1,48 @@
+#pragma once
+// Robot HAL: the latest measured tool pose, and Cartesian twist commands in the base frame.
+#include "seamtrack/core/pose.hpp"
+#include "seamtrack/hal/status.hpp"
+
+#include <cstdint>
+
+namespace seamtrack::hal {
+
+enum class RobotLink : std::uint8_t { connected, disconnected, error };
+const char* to_string(RobotLink s);
+
+struct RobotState {
+  std::uint64_t sequence = 0;  // increments with every new state from the controller
+  double t_s = 0;              // when the controller measured it, on the cell's clock
+  Transform base_T_tool = Transform::Identity();
+  RobotLink link = RobotLink::disconnected;
+};
+
+/// Cartesian velocity of the tool centre point, base frame.
+struct Twist {
+  Vec3 linear_mm_s = Vec3::Zero();
+  Vec3 angular_rad_s = Vec3::Zero();
+};
+
+enum class CommandStatus : std::uint8_t {
+  ok,
+  rejected,   // not finite, or beyond the backend's limits: nothing was sent
+  link_down,  // not connected
+};
+const char* to_string(CommandStatus s);
+
+class Robot {
+ public:
+  virtual ~Robot() = default;
+  virtual StartupStatus connect() = 0;
+
+  // Steady state: no allocation, no exceptions.
+  /// Copies the latest state; false if no state has arrived yet.
+  virtual bool latest_state(RobotState& out) const noexcept = 0;
+  /// Streams one velocity command, sent at t_s on the cell's clock.
+  virtual CommandStatus send_twist(const Twist& cmd, double t_s) noexcept = 0;
+  /// Zero twist, then the backend's own stop.
+  virtual CommandStatus stop(double t_s) noexcept = 0;
+  virtual RobotLink link() const noexcept = 0;
+};
+
+}  // namespace seamtrack::hal

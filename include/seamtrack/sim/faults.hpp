@@ -1,0 +1,39 @@
+#pragma once
+// Scripted faults of the simulated cell, by simulated time.
+#include <cstdint>
+#include <vector>
+
+namespace seamtrack::sim {
+
+enum class FaultType : std::uint8_t {
+  camera_stall,       // frames stop (grab times out)
+  camera_disconnect,  // the camera reports disconnected
+  robot_deviation,    // the robot's pose jumps by `mm` off the commanded path
+  robot_link_loss,    // robot state stops and the link reports disconnected
+  arc_fault,          // the welder reports a fault
+};
+const char* to_string(FaultType t);
+bool fault_type_from_string(const char* s, FaultType& out);
+
+struct Fault {
+  FaultType type = FaultType::camera_stall;
+  double at_s = 0;
+  double duration_s = 0;  // 0 = until the end of the run
+  double mm = 0;          // robot_deviation: size of the jump
+  bool active_at(double t_s) const { return t_s >= at_s && (duration_s <= 0 || t_s < at_s + duration_s); }
+};
+
+/// The run's fault script, sorted by time. Queries are O(number of faults), no allocation.
+class FaultSchedule {
+ public:
+  FaultSchedule() = default;
+  explicit FaultSchedule(std::vector<Fault> faults);
+  const std::vector<Fault>& faults() const { return faults_; }
+  /// The first fault of this type active at t, or nullptr.
+  const Fault* active(FaultType type, double t_s) const;
+
+ private:
+  std::vector<Fault> faults_;
+};
+
+}  // namespace seamtrack::sim

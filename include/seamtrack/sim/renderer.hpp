@@ -1,0 +1,174 @@
+#pragma once
+// StripeRenderer: what the laser camera sees of a Stripe, rendered into a preallocated
+// hal::Image8, with the frame's ground truth.
+//
+// Pixel convention: integer (u, v) is the centre of pixel column u, row v (OpenCV's).
+// The stripe is the 3D polyline sampled densely (projected samples < 0.5 px apart),
+// projected with the lens distortion, and drawn with a Gaussian cross-section: each pixel
+// takes the max over nearby polyline segments of peak * exp(-d^2 / 2 sigma^2), d = its
+// distance to the segment, so the intensity ridge lies on the projected curve. Values
+// above 255 saturate (flat top). Only the parts the camera sees are drawn (back-facing
+// surfaces and parts behind another plate surface, with the workpiece taken locally as the
+// profile extruded along the seam tangent at the seam point).
+//
+// Construct once at start-up: every buffer and random table is allocated there. render()
+// does not allocate, is deterministic for (seed, frame index) and independent of the order
+// frames are rendered in. Each effect draws from its own random stream, so turning one
+// effect on does not change the others.
+#include "seamtrack/core/camera_model.hpp"
+#include "seamtrack/core/pose.hpp"
+#include "seamtrack/hal/image.hpp"
+#include "seamtrack/sim/workpiece.hpp"
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+namespace seamtrack::sim {
+
+/// Imaging parameters. Effects are 0 (off) upward; negative values count as 0.
+struct ImagingParams {
+  std::uint64_t seed = 1;
+
+  // The stripe.
+  double stripe_fwhm_px = 6.0;  // full width at half maximum of the Gaussian cross-section
+  double peak_gray = 700.0;     // Gaussian peak in gray levels; > 255 gives a saturated top
+  double background_gray = 1.0;
+
+  // Effects.
+  double pixel_noise = 0;   // std of additive Gaussian gray-level noise, every pixel
+  double speckle = 0;       // log-std of the stripe's multiplicative speckle along it (0.3 ~ 30 %),
+                            // plus per-pixel grain of half that inside the stripe
+  double arc_glare = 0;     // 0..1: bright blob with falloff on the torch side of the image
+  std::optional<Vec2> glare_center_px;  // default: the projected torch tip
+  double spatter = 0;       // 0..1: ~40 blobs and ~12 streaks per frame at 1
+  double reflections = 0;   // 0..1: faint ghost stripe mirrored in a groove wall / plate
+  double hole_probability = 0;  // per frame: 1 or 2 missing stretches of stripe
+  double hole_length_px = 60;   // mean length of a hole along the stripe (0.5x .. 1.5x)
+  double jump_probability = 0;  // per frame: a stretch of stripe shifted in v
+  double jump_px = 12;          // shift (0.7x .. 1.3x, either sign)
+  double jump_length_px = 80;   // length of the shifted stretch along the stripe
+  double corrupt_frame_ratio = 0;  // probability that the frame is garbage
+};
+
+enum class CorruptKind { none, noise, white, torn };
+const char* to_string(CorruptKind k);
+
+inline constexpr int kMaxSpatter = 96;
+inline constexpr int kMaxHoles = 2;
+
+struct SpatterMark {
+  Vec2 from_px = Vec2::Zero();  // blob centre, or streak start
+  Vec2 to_px = Vec2::Zero();    // streak end (= from_px for a blob)
+  double radius_px = 0;         // blob radius (sigma * 2) or streak sigma
+  double peak_gray = 0;         // unclipped peak; > ImagingParams::peak_gray: brighter than the stripe
+  bool streak = false;
+};
+
+/// A stretch of the stripe an effect changed, by its first and last affected sample.
+struct StripeStretch {
+  Vec2 from_px = Vec2::Zero();
+  Vec2 to_px = Vec2::Zero();
+};
+
+struct AppliedEffects {
+  bool pixel_noise = false;
+  bool speckle = false;
+  bool arc_glare = false;
+  bool reflections = false;  // a ghost line was drawn (some mirrored part was visible)
+  int spatter_blobs = 0;
+  int spatter_streaks = 0;
+  int holes = 0;
+  bool jump = false;
+};
+
+/// Ground truth of one frame. seam_px and features_px are pure projections (with
+/// distortion) of the 3D truth, also where the stripe is hidden or the frame corrupt.
+struct FrameTruth {
+  std::uint64_t frame_index = 0;
+  /// The laser plane crosses the seam within [0, length] and seam_px lies in the image.
+  bool visible = false;
+  StripeStatus stripe_status = StripeStatus::no_intersection;
+  bool seam_projects = false;  // the seam point is in front of the camera
+  Vec2 seam_px = Vec2::Zero();
+  Vec3 seam_base_mm = Vec3::Zero();
+  double s_mm = 0;  // arc length at the seam point
+  Features2 features_px;
+  Features3 features_base_mm;
+  bool corrupt = false;
+  CorruptKind corrupt_kind = CorruptKind::none;
+  AppliedEffects effects;
+  int stripe_samples_drawn = 0;    // visible stripe samples drawn
+  int stripe_samples_hidden = 0;   // samples hidden by occlusion, back faces or the field of view
+  std::array<SpatterMark, kMaxSpatter> spatter{};
+  int spatter_count = 0;
+  std::array<StripeStretch, kMaxHoles> holes{};
+  StripeStretch jump{};
+  double jump_shift_px = 0;  // v shift of the jumped stretch
+  Vec2 glare_center_px = Vec2::Zero();
+};
+
+class StripeRenderer {
+ public:
+  /// Allocates everything (about 14 MB of tables and buffers for 1536x1024).
+  StripeRenderer(const CameraModel& camera, int width_px, int height_px,
+                 const ImagingParams& params = {});
+
+  /// Replaces the parameters (rescales the noise tables; no allocation).
+  void set_params(const ImagingParams& params);
+  const ImagingParams& params() const { return p_; }
+  const CameraModel& camera() const { return cam_; }
+  int width() const { return w_; }
+  int height() const { return h_; }
+
+  /// Renders frame `frame_index` of the stripe seen from base_T_camera into out, which
+  /// must be width() x height() (throws std::invalid_argument otherwise: a programming
+  /// error). torch_tip_base_mm places the arc glare and spatter (default: 50 mm behind the
+  /// seam point along -T).
+  void render(const Stripe& stripe, const Transform& base_T_camera, std::uint64_t frame_index,
+              hal::Image8& out, FrameTruth& truth,
+              const std::optional<Vec3>& torch_tip_base_mm = std::nullopt);
+
+  /// The truth part of render() alone (projections of the 3D truth), no image.
+  void project_truth(const Stripe& stripe, const Transform& base_T_camera,
+                     std::uint64_t frame_index, FrameTruth& truth) const;
+
+ private:
+  struct Sample {
+    float u, v, amp, arc;
+    std::uint32_t flags;
+  };
+  int build_stripe_samples(const Stripe& stripe, const Transform& camera_T_base,
+                           const Vec2& cam_section, FrameTruth& truth);
+  int build_ghost_samples(const Stripe& stripe, const MirrorPair& m,
+                          const Transform& camera_T_base, const Vec2& cam_section);
+  bool project_sample(const Transform& camera_T_base, const Vec3& p_base, Vec2& uv) const;
+  void raster_polyline(const Sample* s, int n, float sigma);
+  void raster_segment(const Sample& a, const Sample& b, float inv2s2, float radius);
+  void raster_disk(float u, float v, float amp, float inv2s2, float radius);
+  void draw_spatter(const Vec2& glare_center, FrameTruth& truth);
+  void compose(std::uint64_t frame_index, hal::Image8& out, bool glare);
+  void corrupt_frame(CorruptKind kind, std::uint64_t frame_index, hal::Image8& out);
+  void rebuild_scaled_tables();
+
+  CameraModel cam_;
+  int w_ = 0, h_ = 0;
+  ImagingParams p_{};
+  double max_r2_ = 0;  // undistorted normalized r^2 beyond which samples are not projected
+
+  std::vector<float> unit_noise_;     // N(0, 1), fixed seed
+  std::vector<std::int16_t> noise_;   // unit_noise_ * pixel_noise, in 1/32 gray
+  std::vector<std::int16_t> grain_;   // unit_noise_ * speckle / 2, in 1/1024
+  std::vector<float> speckle_table_;  // smoothed N(0, 1) along the stripe
+  std::vector<std::uint8_t> garbage_;  // uniform bytes (corrupt frames)
+  std::vector<float> lut_;             // exp(-q), q in [0, kLutQMax)
+  std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
+  std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in
+  std::vector<std::int32_t> acc_;      // one row of the composition
+  std::vector<float> glare_col_a_, glare_col_b_, glare_row_a_, glare_row_b_;
+  std::vector<Sample> samples_;
+  float glare_amp_a_ = 0, glare_amp_b_ = 0;
+};
+
+}  // namespace seamtrack::sim

@@ -1,0 +1,70 @@
+#pragma once
+// A simulation scenario: the workpiece the simulated cell welds, how its images are
+// disturbed, where the torch starts and which faults are scripted. YAML, validated with the
+// same clear errors as a cell config ("file:line: key.path: what is wrong (expected ...)").
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/config/schema_reader.hpp"
+#include "seamtrack/core/pose.hpp"
+#include "seamtrack/sim/faults.hpp"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace seamtrack::sim {
+
+struct WorkpieceSpec {
+  config::JointType joint = config::JointType::v_groove;
+  double groove_angle_rad = 0;  // v_groove: included groove angle; fillet: angle between the plates
+  double root_gap_mm = 0;       // v_groove, butt
+  double thickness_mm = 0;      // v_groove, butt: plate; lap: top plate
+  double plate_width_mm = 40;   // half-width of the plates either side of the seam
+  Vec3 up{0, 0, 1};             // base-frame direction out of the material, toward the torch
+  std::vector<Vec3> seam_points_mm;  // base frame, >= 2 points, a cubic spline through them
+};
+
+struct ImagingSpec {
+  double spatter = 0;              // 0 none .. 1 heavy
+  double arc_glare = 0;            // 0 .. 1
+  double corrupt_frame_ratio = 0;  // probability that a frame is garbage
+  double pixel_noise = 0;          // additive gray-level std
+  double speckle = 0.1;            // multiplicative laser speckle along the stripe, 0 .. 1
+  double reflections = 0;          // ghost lines in the groove, 0 .. 1
+  double holes = 0;                // probability per frame of a missing stretch of stripe
+  double jumps = 0;                // probability per frame of a shifted stretch of stripe
+  double stripe_width_px = 0;      // FWHM of the stripe; 0 = the cell's camera.sim.stripe_width_px
+  double peak_gray = 320;          // above 255 saturates the stripe's core
+  double background_gray = 6;      // mean gray of the unlit plates
+};
+
+struct StartSpec {
+  Vec3 start_offset_mm = Vec3::Zero();  // torch start error relative to the true seam start (base frame)
+  double start_s_mm = 0;                // arc length along the seam where the torch starts
+};
+
+struct Scenario {
+  std::string source_file;
+  std::uint64_t seed = 1;
+  double duration_s = 20;  // simulated time limit
+  WorkpieceSpec workpiece;
+  ImagingSpec imaging;
+  StartSpec robot;
+  std::vector<Fault> faults;
+};
+
+struct ScenarioLoad {
+  std::optional<Scenario> scenario;          // set only when errors is empty
+  std::vector<config::ConfigError> errors;   // every error of the file
+  bool unreadable = false;                   // missing or unreadable file
+  bool ok() const { return scenario.has_value() && errors.empty(); }
+};
+
+/// Every key a scenario file may hold (the loader reads through it; docs are checked against it).
+const config::Schema& scenario_schema();
+
+/// Never throws for bad content.
+ScenarioLoad load_scenario(const std::string& path);
+ScenarioLoad parse_scenario(const std::string& yaml_text, const std::string& file_name);
+
+}  // namespace seamtrack::sim

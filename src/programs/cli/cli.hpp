@@ -1,0 +1,20 @@
+#pragma once
+// The subcommands of `seamtrack`. Each registers its options on the app and returns the
+// function that runs it once the command line has been parsed.
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+
+namespace seamtrack::cli {
+
+using Run = std::function<int()>;
+
+/// Exit codes shared by the subcommands.
+enum Exit : int { kOk = 0, kFailed = 1, kBadInput = 2, kFault = 3 };
+
+Run add_check_config(CLI::App& app);
+Run add_triangulate(CLI::App& app);
+Run add_render(CLI::App& app);
+
+}  // namespace seamtrack::cli

@@ -1,0 +1,27 @@
+#pragma once
+// Shared by the subcommands that run the simulated cell (render, sim).
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/sim/renderer.hpp"
+#include "seamtrack/sim/scenario.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <string>
+
+namespace seamtrack::cli {
+
+/// Loads a cell config and a scenario, printing every error to stderr. On failure returns
+/// nullopt and sets exit_code (1 unreadable, 2 invalid).
+struct SimInputs {
+  config::CellConfig cell;
+  sim::Scenario scenario;
+};
+std::optional<SimInputs> load_sim_inputs(const std::string& config_path, const std::string& scenario_path,
+                                         int& exit_code);
+
+/// The ground-truth line of one frame (the `seamtrack render` truth.jsonl contract, without
+/// the frame number, file name and time, which the caller adds).
+nlohmann::json truth_json(const sim::FrameTruth& t);
+
+}  // namespace seamtrack::cli
