@@ -26,7 +26,19 @@ if(SEAMTRACK_BUILD_BENCHMARKS)
   file(GLOB SEAMTRACK_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
   if(SEAMTRACK_BENCH_SOURCES)
     add_executable(seamtrack_bench ${SEAMTRACK_BENCH_SOURCES})
-    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
+    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime seamtrack_config $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
                           benchmark::benchmark benchmark::benchmark_main)
+    set_target_properties(seamtrack_bench PROPERTIES OUTPUT_NAME seamtrack-bench)
   endif()
+endif()
+
+# Allocation tests: their own executable, because they replace the global operator new to
+# count heap allocations on the real-time paths (which must make none in steady state).
+file(GLOB SEAMTRACK_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp)
+if(SEAMTRACK_ALLOC_TEST_SOURCES)
+  add_executable(seamtrack_alloc_tests ${SEAMTRACK_ALLOC_TEST_SOURCES})
+  target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
+                        seamtrack_hal seamtrack_config seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
+  target_compile_definitions(seamtrack_alloc_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(seamtrack_alloc_tests TEST_PREFIX "alloc." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "alloc")
 endif()

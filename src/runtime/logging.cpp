@@ -101,7 +101,7 @@ bool RateLimiter::allow(double now, std::uint64_t& suppressed) {
 std::size_t RtLogChannel::drain(spdlog::logger& sink) {
   std::size_t n = 0;
   RtRecord r;
-  while (q_.try_dequeue(r)) {
+  while (q_.try_pop(r)) {
     sink.log(r.level, "[{}] t={:.6f} {}", name_, r.t_s, std::string_view(r.text, r.length));
     ++n;
   }

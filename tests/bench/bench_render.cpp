@@ -1,6 +1,6 @@
 // Simulator rendering speed: StripeRenderer against a naive renderer of the same stripe.
 //
-//   build/bin/seamtrack_bench --benchmark_filter=Render
+//   build/bin/seamtrack-bench --benchmark_filter=Render
 #include "seamtrack/sim/renderer.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 

@@ -2,7 +2,7 @@
 # seamtrackd --check-config (and seamtrack check-config): exit codes and the error format.
 set -u
 bin=$1; src=$2
-. "$src/tests/programs/lib.sh"
+. "$src/tests/programs/lib.bash"
 
 # Every example config is valid, with a one-line summary.
 for f in "$src"/config/*.yaml; do

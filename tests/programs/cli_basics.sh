@@ -3,7 +3,7 @@
 # Usage: cli_basics.sh BIN_DIR SOURCE_DIR
 set -u
 bin=$1; src=$2
-. "$src/tests/programs/lib.sh"
+. "$src/tests/programs/lib.bash"
 
 for p in seamtrackd seamtrack; do
   expect_exit 0 "$p --help" "$bin/$p" --help

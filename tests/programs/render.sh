@@ -2,7 +2,7 @@
 # seamtrack render: PNG frames in order, one truth line per frame, clear errors.
 set -u
 bin=$1; src=$2
-. "$src/tests/programs/lib.sh"
+. "$src/tests/programs/lib.bash"
 cfg="$src/config/sim-cell.yaml"
 for scen in "$src"/config/scenarios/*.yaml; do
   name=$(basename "$scen" .yaml)

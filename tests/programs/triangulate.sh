@@ -2,7 +2,7 @@
 # seamtrack triangulate: pixel -> camera -> base with the example cell's calibration.
 set -u
 bin=$1; src=$2
-. "$src/tests/programs/lib.sh"
+. "$src/tests/programs/lib.bash"
 cfg="$src/config/sim-cell.yaml"
 expect_exit 0 "triangulate centre pixel" "$bin/seamtrack" triangulate --config "$cfg" --pixel 768 512 --pose 400 -100 300 180 0 0
 /usr/bin/python3 - "$out" <<'PY' || fail "triangulate output"

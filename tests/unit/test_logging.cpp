@@ -40,7 +40,7 @@ TEST(Logging, RtChannelFormatsWithoutAllocationTruncatesAndCountsDrops) {
   auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(out);
   spdlog::logger logger("t", sink);
   logger.set_pattern("%l %v");
-  RtLogChannel ch("motion", 4);  // moodycamel rounds capacity up; fill well past it
+  RtLogChannel ch("motion", 4);  // fill well past its capacity
   int accepted = 0;
   for (int i = 0; i < 100; ++i) accepted += ch.log(spdlog::level::warn, 1.5, "cycle {} late by {} us", i, 12) ? 1 : 0;
   EXPECT_LT(accepted, 100);

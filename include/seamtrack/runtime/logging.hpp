@@ -5,11 +5,11 @@
 // each owns an RtLogChannel, a fixed-capacity lock-free SPSC ring of fixed-size records
 // formatted without allocation; the LogPump thread drains the channels into spdlog.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/runtime/spsc_queue.hpp"
 
 #include <spdlog/spdlog.h>
 
 #include <fmt/format.h>
-#include <readerwriterqueue/readerwriterqueue.h>
 
 #include <atomic>
 #include <chrono>
@@ -90,7 +90,7 @@ class RtLogChannel {
     r.t_s = t_s;
     const auto res = fmt::format_to_n(r.text, RtRecord::kTextSize, f, std::forward<Args>(args)...);
     r.length = static_cast<std::uint32_t>(std::min<std::size_t>(res.size, RtRecord::kTextSize));
-    if (!q_.try_enqueue(r)) {
+    if (!q_.try_push(r)) {
       dropped_.fetch_add(1, std::memory_order_relaxed);
       return false;
     }
@@ -103,7 +103,7 @@ class RtLogChannel {
 
  private:
   std::string name_;
-  moodycamel::ReaderWriterQueue<RtRecord> q_;
+  runtime::SpscQueue<RtRecord> q_;
   std::atomic<std::uint64_t> dropped_{0};
   std::uint64_t reported_drops_ = 0;  // consumer-only
 };

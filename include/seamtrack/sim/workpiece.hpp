@@ -11,6 +11,7 @@
 //
 // Pure code: no threads, clocks, I/O. intersect() uses fixed-capacity arrays only.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/named_points.hpp"
 #include "seamtrack/core/pose.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/sim/seam_curve.hpp"
@@ -27,47 +28,6 @@ inline constexpr int kMaxProfileVertices = 10;
 inline constexpr int kMaxFeatures = 8;
 inline constexpr int kMaxStripePoints = 128;
 inline constexpr int kMaxMirrors = 4;
-
-/// A fixed-capacity list of named values (names are string literals owned by the library).
-template <class T, int N>
-class NamedPoints {
- public:
-  struct Entry {
-    std::string_view name;
-    T value;
-  };
-  /// Adds or replaces; returns false (and drops it) when full.
-  bool set(std::string_view name, const T& v) {
-    for (int i = 0; i < count_; ++i) {
-      if (items_[static_cast<std::size_t>(i)].name == name) {
-        items_[static_cast<std::size_t>(i)].value = v;
-        return true;
-      }
-    }
-    if (count_ >= N) return false;
-    items_[static_cast<std::size_t>(count_++)] = Entry{name, v};
-    return true;
-  }
-  const T* find(std::string_view name) const {
-    for (int i = 0; i < count_; ++i) {
-      if (items_[static_cast<std::size_t>(i)].name == name) {
-        return &items_[static_cast<std::size_t>(i)].value;
-      }
-    }
-    return nullptr;
-  }
-  bool contains(std::string_view name) const { return find(name) != nullptr; }
-  void clear() { count_ = 0; }
-  int size() const { return count_; }
-  bool empty() const { return count_ == 0; }
-  const Entry& operator[](int i) const { return items_[static_cast<std::size_t>(i)]; }
-  const Entry* begin() const { return items_.data(); }
-  const Entry* end() const { return items_.data() + count_; }
-
- private:
-  std::array<Entry, static_cast<std::size_t>(N)> items_{};
-  int count_ = 0;
-};
 
 using Features2 = NamedPoints<Vec2, kMaxFeatures>;
 using Features3 = NamedPoints<Vec3, kMaxFeatures>;
