@@ -1,0 +1,179 @@
+#pragma once
+// Joint feature points from a stripe centre line.
+//   v_groove : RTTW §4.2 steps 1-6: shield holes, remove jumping points (eq. 13), fit the
+//              outer lines f1, f4, isolate the valley bottom, fit the bevel lines f2, f3
+//              (eq. 14), intersect: Te_l = f1 x f2, Te_r = f3 x f4, Te_b = f2 x f3; seam
+//              point Te_c = the groove centre on the top surface (midpoint of Te_l, Te_r).
+//   fillet, lap, butt: MULTI §3.1.1: the joint point p0 (fillet: intersection of the two
+//              lines; lap: the root where the top sheet's edge meets the lower plate; butt:
+//              the gap centre on the top surface) and p1, p2 on the centre line either side,
+//              equally far from p0.
+// Pure code: no threads, clocks or I/O; no allocation per call.
+#include "seamtrack/core/named_points.hpp"
+#include "seamtrack/core/pose.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/extract/centerline.hpp"
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace seamtrack::extract {
+
+enum class Joint : std::uint8_t { v_groove, fillet, lap, butt };
+
+/// A fitted image line: through `point` along unit `dir`, fitted on columns [u0, u1].
+/// Lines are least-squares fits v = f(u) on robustly chosen inliers; dir points toward +u.
+struct FittedLine {
+  Vec2 point = Vec2::Zero();
+  Vec2 dir = Vec2::UnitX();
+  double rms_px = 0;  // residual of the fit (perpendicular rms of the inliers)
+  int n = 0;          // points used
+  int u0 = 0, u1 = 0;
+  /// Intersection with another line; false when (nearly) parallel.
+  bool intersect(const FittedLine& o, Vec2& out) const;
+  double distance(const Vec2& p) const;  // perpendicular, px
+};
+
+inline constexpr int kMaxFeaturePoints = 8;
+inline constexpr int kMaxLines = 6;
+inline constexpr int kMaxSegments = 8;
+
+/// Conventions: u is the column, v the row (down); larger v is deeper (farther from the
+/// camera). "_l" / "left" / p1 is always the image left (smaller u), "_r" / "right" / p2 the
+/// image right; lap: p1 on the upper sheet, p2 on the lower plate. (The simulator's "_l" is
+/// the -B side, which the reference sensor images on the right.) When not valid: points and
+/// seam_px are cleared, confidence is 0, the lines fitted so far stay (for drawing); the
+/// segments are always filled.
+struct JointFeatures {
+  bool valid = false;
+  const char* reason = "";     // why not valid (a string literal), "" when valid
+  Vec2 seam_px = Vec2::Zero(); // the point the torch aims at (v_groove: Te_c; others: p0)
+  /// v_groove: Te_l Te_r Te_b Te_c ed_l ed_r (ed: the stripe's first / last point);
+  /// fillet: p0 p1 p2; lap: p0 p1 p2 edge (the top sheet's edge); butt: p0 p1 p2 edge_l edge_r.
+  NamedPoints<Vec2, kMaxFeaturePoints> points;
+  /// v_groove: f1 f2 f3 f4; fillet, butt: left right; lap: upper lower (+ face when seen).
+  NamedPoints<FittedLine, kMaxLines> lines;
+  double confidence = 0;       // 0..1: how well the line model fits (residuals, coverage, angles)
+  /// Lengths (px, along the stripe) of the stripe's continuous segments, left to right:
+  /// they change near the seam's start and end (MULTI Fig. 5, 11). A segment ends at more
+  /// than segment_gap_px missing columns or at a jump; removed jumping points are bridged.
+  /// More than kMaxSegments: the rest is added to the last entry.
+  std::array<float, kMaxSegments> segment_length_px{};
+  int segment_count = 0;
+  float total_length_px = 0;   // sum of the segment lengths
+};
+
+struct FeatureParams {
+  // Cleaning, all joints (RTTW step 2, eq. 13). Neighbouring points belong to one run while
+  // |dv| <= jump_slope * du + jump_tol_px; a run of at most spike_max_run points whose
+  // neighbouring runs continue each other (each one's local line predicts the other's end
+  // within jump_tol_px) is a jumping point / spurious run and is dropped (butt: at most 2,
+  // so the gap's dip survives).
+  float jump_slope = 2.5f;     // k_{alpha/2} * theta of eq. 13: max |dv/du| between neighbours
+  float jump_tol_px = 2.0f;
+  int spike_max_run = 20;
+  // v_groove (RTTW eq. 13, 14).
+  float bevel_distance_px = 10;  // da of eq. 14
+  int outer_fit_px = 80;       // n1, n4: points for the first (rough) outer lines
+  float bottom_exclude_px = 3; // RTTW step 4: the valley's bottom this many px (depth) is
+                               // left out of the bevel fits (reflections in the valley)
+  float max_outer_angle_deg = 4;   // f1 and f4 are the same top surface: angle between them
+  float max_outer_offset_px = 4;   // ... and offset of one from the other at the groove
+  float min_groove_coverage = 0.5f;  // share of the columns of each half of the groove with points
+  float max_bevel_asymmetry_deg = 3;  // the two bevels' angles to the top surface differ at
+                                      // most this much (in the laser plane with the sensor
+                                      // model; without it, through depth_aspect and 3x this
+                                      // bound); 0: no check
+  // Line fitting, all joints: robust fits (deterministic MSAC, then least squares v = f(u)
+  // on the inliers), refined on windows of local_fit_px columns next to each feature point,
+  // leaving corner_margin_px out next to a corner.
+  float inlier_tol_px = 1.5f;
+  int local_fit_px = 100;
+  float corner_margin_px = 5;
+  // fillet / lap / butt.
+  float p12_distance_px = 50;  // p1, p2 this far (along the stripe) from p0
+  // lap: the step between the two segments, the hidden edge face.
+  float lap_min_step_px = 3;       // smaller steps are no lap joint
+  float lap_max_angle_deg = 6;     // the upper and lower lines are nearly parallel
+  int max_edge_gap_px = 4;         // an edge between two points more columns apart: not seen
+  /// Image anisotropy of the sensor: (px per mm along the plates' normal, in v) / (px per mm
+  /// across the seam, in u); the reference sensor: 4.2 / 10. Used to turn the plates' image
+  /// direction into the image direction of a face along their normal (lap: the hidden edge
+  /// face from the sheet's top edge down to the root; butt: a gap wall seen in one column).
+  /// 0: take that direction as straight down the column.
+  float depth_aspect = 0.42f;
+  // butt: the gap between the plate edges.
+  float butt_min_gap_px = 3;       // gap width, px (columns between the plate edges)
+  float butt_max_gap_px = 60;
+  float butt_min_depth_px = 3;     // points this much below the top line are in the gap
+  float butt_max_mismatch_px = 3;  // the two plates' lines may differ this much at the gap
+  float butt_gap_px = 0;           // expected gap width (px), 0 = unknown; a gap that shows
+                                   // as a hole (no points in it) is only accepted with it
+  float butt_gap_tolerance_px = 4;
+  // Validity.
+  float max_line_rms_px = 1.5f;
+  int min_points_per_line = 15;
+  float min_angle_between_lines_deg = 5;  // fillet: the two lines must differ this much
+  float min_explained = 0.8f;      // share of the points within explain_tol_px of the model
+  float min_explained_local = 0.9f;  // ... of the points within local_fit_px of the joint
+  float min_explained_edge = 0.95f;  // lap, butt: ... within edge_zone_px of the edges
+  float edge_zone_px = 30;
+  float explain_tol_px = 3;
+  // Segments (lengths for the seam's start / end): split at more than segment_gap_px missing
+  // columns or at a jump (eq. 13 above).
+  int segment_gap_px = 3;
+};
+
+class FeatureExtractor {
+ public:
+  /// Allocates its scratch for centre lines of up to max_width columns.
+  FeatureExtractor(Joint joint, int max_width, const FeatureParams& params = {});
+  Joint joint() const { return joint_; }
+  const FeatureParams& params() const { return p_; }
+
+  /// Optional (not owned; nullptr = none, the default): the sensor's calibration. With it,
+  /// the points that need a metric construction are exact under perspective: Te_c is the
+  /// projection of the 3D midpoint of Te_l and Te_r on the laser plane (the image midpoint
+  /// is off by up to ~0.5 px when the top surface is tilted toward the camera), and the
+  /// direction of a face along the plates' normal (lap: the hidden edge face; butt: a wall
+  /// seen in one column) is taken in the laser plane instead of from depth_aspect.
+  void set_sensor(const SensorModel* sensor) { sensor_ = sensor; }
+  const SensorModel* sensor() const { return sensor_; }
+
+  /// Finds the joint in the centre line. Never a confident wrong answer: when the shape does
+  /// not fit the joint model, out.valid = false with a reason. Returns out.valid.
+  bool extract(const CenterLine& line, JointFeatures& out);
+
+  /// For tests: a fingerprint of the scratch buffers (their data pointers and capacities).
+  /// It never changes after construction, since extract() does not allocate.
+  std::size_t scratch_fingerprint() const;
+
+ private:
+  int collect(const CenterLine& line);
+  int remove_spikes(int n, int max_run);
+  void segments(int n, JointFeatures& out) const;
+  bool v_groove(int n, JointFeatures& out);
+  bool fillet(int n, JointFeatures& out);
+  bool lap(int n, JointFeatures& out);
+  bool butt(int n, JointFeatures& out);
+
+  bool face_foot(double plate_uc, double plate_a, double plate_b, const Vec2& q, Vec2& out) const;
+  bool midpoint(const Vec2& a, const Vec2& b, Vec2& out) const;
+  Vec3 metric_dir(double uc, double a, double b, double u) const;
+
+  Joint joint_;
+  FeatureParams p_;
+  const SensorModel* sensor_ = nullptr;
+  int max_width_ = 0;
+  // Scratch, allocated at construction (max_width entries); extract() never allocates.
+  std::vector<double> su_, sv_;     // the points (u, v) in column order
+  std::vector<int> raw_;            // index of each kept point among the line's valid columns
+  std::vector<double> fu_, fv_;     // input of one line fit
+  std::vector<std::uint8_t> flag_;  // per point / per fit input
+  std::vector<int> run_b_, run_e_, run_prev_, run_next_;  // runs (cleaning)
+  std::vector<double> mom_;         // prefix moments (split search), 5 per point
+};
+
+}  // namespace seamtrack::extract

@@ -1,0 +1,130 @@
+// Steady-state paths make no heap allocation: the global operator new is replaced to count
+// allocations while a scope is armed. (ASan replaces operator new itself: under ASan these
+// tests skip, they run in the normal build.)
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define SEAMTRACK_ALLOC_COUNTING 0
+#else
+#define SEAMTRACK_ALLOC_COUNTING 1
+#endif
+
+namespace {
+std::atomic<bool> g_armed{false};
+std::atomic<long> g_count{0};
+}  // namespace
+
+#if SEAMTRACK_ALLOC_COUNTING
+void* operator new(std::size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void* operator new(std::size_t n, std::align_val_t a) {
+  if (g_armed.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
+  const std::size_t al = static_cast<std::size_t>(a);
+  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n, std::align_val_t a) { return operator new(n, a); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+#endif
+
+namespace {
+
+struct Armed {
+  Armed() {
+    g_count = 0;
+    g_armed = true;
+  }
+  ~Armed() { g_armed = false; }
+  long count() const { return g_count.load(); }
+};
+
+using namespace seamtrack;
+
+config::CellConfig sim_cell() {
+  auto r = config::load_cell_config(std::string(SEAMTRACK_SOURCE_DIR) + "/config/sim-cell.yaml");
+  EXPECT_TRUE(r.ok());
+  return *r.config;
+}
+
+sim::Scenario scenario(config::JointType joint, double spatter) {
+  sim::Scenario s;
+  s.seed = 5;
+  s.workpiece.joint = joint;
+  s.workpiece.groove_angle_rad = joint == config::JointType::fillet ? M_PI / 2 : M_PI / 3;
+  s.workpiece.root_gap_mm = joint == config::JointType::butt ? 1.0 : 0.5;
+  s.workpiece.thickness_mm = 5;
+  s.workpiece.seam_points_mm = {Vec3(400, -120, 200), Vec3(410, 0, 205), Vec3(400, 130, 210)};
+  s.imaging.spatter = spatter;
+  s.imaging.arc_glare = spatter;
+  s.imaging.pixel_noise = 3;
+  s.imaging.corrupt_frame_ratio = 0.05;
+  return s;
+}
+
+extract::Joint to_joint(config::JointType t) {
+  switch (t) {
+    case config::JointType::v_groove: return extract::Joint::v_groove;
+    case config::JointType::fillet: return extract::Joint::fillet;
+    case config::JointType::lap: return extract::Joint::lap;
+    case config::JointType::butt: return extract::Joint::butt;
+  }
+  return extract::Joint::v_groove;
+}
+
+}  // namespace
+
+TEST(NoAlloc, SimulatedCameraAndExtractionInSteadyState) {
+  if (!SEAMTRACK_ALLOC_COUNTING) GTEST_SKIP() << "allocation counting is off under sanitizers";
+  for (auto joint : {config::JointType::v_groove, config::JointType::fillet, config::JointType::lap,
+                     config::JointType::butt}) {
+    const config::CellConfig cfg = sim_cell();
+    hal::ManualClock clock(0);
+    std::string err;
+    auto cell = sim::SimCell::create(cfg, scenario(joint, 0.5), clock, err);
+    ASSERT_TRUE(cell) << err;
+    hal::Camera& cam = cell->camera();
+    ASSERT_TRUE(cam.open(hal::CameraSettings{0, 0, cfg.camera.width_px, cfg.camera.height_px, 0, 0, 30, false}));
+    ASSERT_TRUE(cam.start());
+    hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
+    extract::Extractor x(to_joint(joint), img.width, img.height, {}, cfg.calibration.sensor_model());
+    hal::FrameMeta meta;
+    // Warm-up: the first frames (cold search, first tracking) may touch lazily built state.
+    for (int i = 0; i < 5; ++i) {
+      ASSERT_EQ(cam.grab(clock.now_s() + 1, img, meta), hal::CameraStatus::ok);
+      x.process(GrayView{img.data(), img.width, img.height, img.stride});
+    }
+    int valid = 0;
+    long allocs = 0;
+    {
+      Armed armed;
+      for (int i = 0; i < 60; ++i) {
+        if (cam.grab(clock.now_s() + 1, img, meta) != hal::CameraStatus::ok) break;
+        valid += x.process(GrayView{img.data(), img.width, img.height, img.stride}).valid ? 1 : 0;
+        // Frames the tracker loses go back to a cold search: that path is covered too.
+        if (i == 30) x.reset();
+      }
+      allocs = armed.count();
+    }
+    EXPECT_EQ(allocs, 0) << config::to_string(joint) << ": heap allocations in 60 steady-state frames";
+    EXPECT_GT(valid, 40) << config::to_string(joint);
+  }
+}
