@@ -57,10 +57,17 @@ file(GLOB_RECURSE SEAMTRACK_CONFIG_SOURCES CONFIGURE_DEPENDS src/config/*.cpp)
 add_library(seamtrack_config STATIC ${SEAMTRACK_CONFIG_SOURCES})
 target_link_libraries(seamtrack_config PUBLIC seamtrack_core PRIVATE yaml-cpp seamtrack_warnings)
 
+# ---- extract: laser stripe centre line and joint features (pure, OpenCV only for cv::Mat
+# helpers and the baseline; no threads, clocks or I/O) ----
+file(GLOB_RECURSE SEAMTRACK_EXTRACT_SOURCES CONFIGURE_DEPENDS src/extract/*.cpp)
+add_library(seamtrack_extract STATIC ${SEAMTRACK_EXTRACT_SOURCES})
+target_include_directories(seamtrack_extract SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(seamtrack_extract PUBLIC seamtrack_core opencv_core opencv_imgproc PRIVATE seamtrack_warnings)
+
 # ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
-target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config seamtrack_hal_sim seamtrack_hal spdlog::spdlog fmt::fmt Threads::Threads
+target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config seamtrack_extract seamtrack_hal_sim seamtrack_hal spdlog::spdlog fmt::fmt Threads::Threads
                       PRIVATE seamtrack_warnings)
 if(SYSTEMD_FOUND)
   target_link_libraries(seamtrack_runtime PRIVATE PkgConfig::SYSTEMD)

@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 file(GLOB SEAMTRACK_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(seamtrack_unit_tests ${SEAMTRACK_UNIT_TEST_SOURCES})
-target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_core
+target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
                       ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
 target_compile_definitions(seamtrack_unit_tests PRIVATE
   SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -38,7 +38,7 @@ file(GLOB SEAMTRACK_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_
 if(SEAMTRACK_ALLOC_TEST_SOURCES)
   add_executable(seamtrack_alloc_tests ${SEAMTRACK_ALLOC_TEST_SOURCES})
   target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
-                        seamtrack_hal seamtrack_config seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
+                        seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
   target_compile_definitions(seamtrack_alloc_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(seamtrack_alloc_tests TEST_PREFIX "alloc." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "alloc")
 endif()

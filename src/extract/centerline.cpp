@@ -54,6 +54,8 @@ constexpr int kReturnReach = 16;          // a detour's line sought this far bey
 constexpr int kWidthBlock = 32;           // stripe width medians per this many columns
 constexpr float kWidthFactor = 1.5f;      // wider than factor * median + kWidthAddPx: too wide
 constexpr float kWidthAddPx = 1.5f;       //   (two stripes merged at a jump, spatter on the stripe)
+constexpr int kMaxFacePx = 12;            // a steep face (wider columns allowed) spans at most this many
+constexpr float kMaxSlope = 4;            //   columns and is at most this steep
 constexpr float kValleyFraction = 0.3f;   // two ridges: a valley this deep (of the contrast)
 constexpr float kEndContrast = 0.7f;      // a run's ends: trimmed below this of its contrast
 
@@ -153,6 +155,8 @@ CenterLineExtractor::CenterLineExtractor(int width, int height, const CenterLine
   col_contrast_.assign(z(w_), 0.0f);
   block_w_.assign(z(kWidthBlock), 0.0f);
   block_med_.assign(z(w_ / kWidthBlock + 1), 0.0f);
+  wide_.assign(z(w_), 0);
+  limit_.assign(z(w_), 0.0f);
   tile_p_.assign(z(h_ * kTile), 0);
   tile_r_.assign(z(h_ * kTile), 0);
   column_.assign(z(h_ + 2), 0.0f);
@@ -748,7 +752,36 @@ void CenterLineExtractor::relative_width_gate(CenterLine& out) {
     if (!out.ok(u)) continue;
     const float m = block_med_[z(u / kWidthBlock)];
     const float ref = m >= 0 ? m : global;
-    if (out.stripe_width[z(u)] > kWidthFactor * ref + kWidthAddPx) out.state[z(u)] = ColumnState::too_wide;
+    const float limit = kWidthFactor * ref + kWidthAddPx;
+    limit_[z(u)] = limit;
+    wide_[z(u)] = out.stripe_width[z(u)] > limit ? 1 : 0;
+  }
+  // A steep stretch of the line (a lap's edge face, a butt gap's wall, a bevel seen at a
+  // steep angle) crosses each column over about fwhm * sqrt(1 + slope^2) rows: a stretch of
+  // wide columns between two normal points that step from one level to the other is allowed
+  // that much, the slope being the chord between those points (the wide columns' own centres
+  // are too uncertain to measure it).
+  int u = 0;
+  while (u < w_) {
+    if (!out.ok(u) || wide_[z(u)] == 0) {
+      ++u;
+      continue;
+    }
+    int e = u;  // the stretch [u, e) of wide (or unmeasured) columns
+    while (e < w_ && (!out.ok(e) || wide_[z(e)] != 0) && e - u <= kMaxFacePx) ++e;
+    const int before = u - 1, after = e;
+    float slope = -1;
+    if (before >= 0 && after < w_ && out.ok(before) && out.ok(after) && wide_[z(before)] == 0 &&
+        wide_[z(after)] == 0 && e - u <= kMaxFacePx) {
+      slope = std::min(kMaxSlope, std::abs(out.v[z(after)] - out.v[z(before)]) / static_cast<float>(after - before));
+    }
+    for (int c = u; c < e; ++c) {
+      if (!out.ok(c) || wide_[z(c)] == 0) continue;
+      if (slope < 0 || out.stripe_width[z(c)] > limit_[z(c)] * std::sqrt(1 + slope * slope) + kWidthAddPx) {
+        out.state[z(c)] = ColumnState::too_wide;
+      }
+    }
+    u = e;
   }
 }
 

@@ -56,6 +56,9 @@ Extractor::Extractor(Joint joint, int width, int height, const ExtractorParams& 
       kf_(p.kalman_process_px, p.kalman_measurement_px) {
   line_.allocate(width);
   prior_.allocate(width);
+  // With the sensor model, the feature checks work in the laser plane (true angles and
+  // distances) instead of through the image's anisotropy.
+  if (sensor_) features_.set_sensor(&*sensor_);
 }
 
 void Extractor::reset() {

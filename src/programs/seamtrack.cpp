@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_check_config(app));
   add(seamtrack::cli::add_triangulate(app));
   add(seamtrack::cli::add_render(app));
+  add(seamtrack::cli::add_extract(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

@@ -142,6 +142,8 @@ class CenterLineExtractor {
   std::vector<float> col_contrast_;      // per column: peak minus local background (fine stage)
   std::vector<int> prior_cnt_;           // prefix counts of the prior's valid columns
   std::vector<float> block_w_, block_med_;  // stripe width medians per block of columns
+  std::vector<std::uint8_t> wide_;       // per column: wider than the width gate allows ...
+  std::vector<float> limit_;             // ... and that limit
   // Tile buffers of the coarse search: group profiles and ridge responses, h x 16 groups.
   std::vector<std::int32_t> tile_p_, tile_r_;
   std::vector<float> column_, column_max_;  // one column's profile (fine stage), scratch

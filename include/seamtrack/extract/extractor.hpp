@@ -65,6 +65,9 @@ class Extractor {
  public:
   Extractor(Joint joint, int width, int height, const ExtractorParams& params = {},
             std::optional<SensorModel> sensor = std::nullopt);
+  // The feature extractor keeps a pointer to sensor_: not copyable or movable.
+  Extractor(const Extractor&) = delete;
+  Extractor& operator=(const Extractor&) = delete;
 
   /// Processes the next frame of a sequence (uses the history), or an independent frame
   /// after reset().

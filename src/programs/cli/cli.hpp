@@ -16,5 +16,6 @@ enum Exit : int { kOk = 0, kFailed = 1, kBadInput = 2, kFault = 3 };
 Run add_check_config(CLI::App& app);
 Run add_triangulate(CLI::App& app);
 Run add_render(CLI::App& app);
+Run add_extract(CLI::App& app);
 
 }  // namespace seamtrack::cli
