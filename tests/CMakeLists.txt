@@ -9,6 +9,7 @@ target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NA
 target_compile_definitions(seamtrack_unit_tests PRIVATE
   SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+target_include_directories(seamtrack_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
 gtest_discover_tests(seamtrack_unit_tests TEST_PREFIX "unit." DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS "unit")
 
@@ -40,5 +41,6 @@ if(SEAMTRACK_ALLOC_TEST_SOURCES)
   target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
                         seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
   target_compile_definitions(seamtrack_alloc_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_include_directories(seamtrack_alloc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   gtest_discover_tests(seamtrack_alloc_tests TEST_PREFIX "alloc." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "alloc")
 endif()

@@ -3,7 +3,9 @@
 // tests skip, they run in the normal build.)
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
+#include "test_support.hpp"
 
 #include <gtest/gtest.h>
 
@@ -18,6 +20,8 @@
 #endif
 
 namespace {
+
+using seamtrack::test::sim_cell;
 std::atomic<bool> g_armed{false};
 std::atomic<long> g_count{0};
 }  // namespace
@@ -59,12 +63,6 @@ struct Armed {
 
 using namespace seamtrack;
 
-config::CellConfig sim_cell() {
-  auto r = config::load_cell_config(std::string(SEAMTRACK_SOURCE_DIR) + "/config/sim-cell.yaml");
-  EXPECT_TRUE(r.ok());
-  return *r.config;
-}
-
 sim::Scenario scenario(config::JointType joint, double spatter) {
   sim::Scenario s;
   s.seed = 5;
@@ -78,16 +76,6 @@ sim::Scenario scenario(config::JointType joint, double spatter) {
   s.imaging.pixel_noise = 3;
   s.imaging.corrupt_frame_ratio = 0.05;
   return s;
-}
-
-extract::Joint to_joint(config::JointType t) {
-  switch (t) {
-    case config::JointType::v_groove: return extract::Joint::v_groove;
-    case config::JointType::fillet: return extract::Joint::fillet;
-    case config::JointType::lap: return extract::Joint::lap;
-    case config::JointType::butt: return extract::Joint::butt;
-  }
-  return extract::Joint::v_groove;
 }
 
 }  // namespace
@@ -105,7 +93,7 @@ TEST(NoAlloc, SimulatedCameraAndExtractionInSteadyState) {
     ASSERT_TRUE(cam.open(hal::CameraSettings{0, 0, cfg.camera.width_px, cfg.camera.height_px, 0, 0, 30, false}));
     ASSERT_TRUE(cam.start());
     hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
-    extract::Extractor x(to_joint(joint), img.width, img.height, {}, cfg.calibration.sensor_model());
+    extract::Extractor x(runtime::to_extract_joint(joint), img.width, img.height, {}, cfg.calibration.sensor_model());
     hal::FrameMeta meta;
     // Warm-up: the first frames (cold search, first tracking) may touch lazily built state.
     for (int i = 0; i < 5; ++i) {

@@ -1,6 +1,7 @@
 // Cell configuration: example files, defaults, unit conversion, derived calibration objects.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/config/schema_reader.hpp"
+#include "test_support.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -13,6 +14,10 @@
 
 namespace {
 
+using seamtrack::test::joined;
+using seamtrack::test::kMinimalCell;
+using seamtrack::test::replaced;
+
 using seamtrack::config::CellConfig;
 using seamtrack::config::LoadResult;
 using seamtrack::config::parse_cell_config;
@@ -21,35 +26,6 @@ namespace cfg = seamtrack::config;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-// The smallest valid file: only the required keys.
-const std::string kMinimal = R"(cell:
-  name: t
-camera:
-  backend: sim
-  width_px: 1536
-  height_px: 1024
-calibration:
-  intrinsics: {fx_px: 3000, fy_px: 3000, cx_px: 768, cy_px: 512}
-  laser_plane: {a: 0, b: 0.906308, c: 0.422618, d_mm: -63.39}
-  hand_eye:
-    tool_T_camera: {xyz_mm: [0, 0, 100], rpy_deg: [0, 0, 0]}
-joint:
-  type: v_groove
-tracking:
-  travel_speed_mm_s: 10
-robot:
-  backend: sim
-welder:
-  backend: sim
-)";
-
-std::string replaced(std::string text, const std::string& from, const std::string& to) {
-  const auto pos = text.find(from);
-  EXPECT_NE(pos, std::string::npos) << "test bug: '" << from << "' not in the text";
-  if (pos != std::string::npos) text.replace(pos, from.size(), to);
-  return text;
-}
 
 std::string all_errors(const LoadResult& r) {
   std::string s;
@@ -109,7 +85,7 @@ TEST(ConfigLoad, HardwareExampleHasItsBackends) {
 }
 
 TEST(ConfigLoad, MinimalFileGetsTheDocumentedDefaults) {
-  const CellConfig c = load_ok(kMinimal);
+  const CellConfig c = load_ok(kMinimalCell);
   EXPECT_EQ(c.cell.name, "t");
   EXPECT_EQ(c.cell.description, "");
   // camera
@@ -160,7 +136,7 @@ TEST(ConfigLoad, MinimalFileGetsTheDocumentedDefaults) {
 }
 
 TEST(ConfigLoad, ConvertsUnitsToInternalUnits) {
-  std::string text = kMinimal;
+  std::string text = kMinimalCell;
   text = replaced(text, "  height_px: 1024\n",
                   "  height_px: 1024\n  exposure_us: 250\n  frame_timeout_ms: 150\n");
   text = replaced(text, "  type: v_groove\n", "  type: v_groove\n  groove_angle_deg: 70\n");
@@ -187,7 +163,7 @@ TEST(ConfigLoad, ConvertsUnitsToInternalUnits) {
 }
 
 TEST(ConfigLoad, BuildsCalibrationObjects) {
-  std::string text = replaced(kMinimal, "{a: 0, b: 0.906308, c: 0.422618, d_mm: -63.39}",
+  std::string text = replaced(kMinimalCell, "{a: 0, b: 0.906308, c: 0.422618, d_mm: -63.39}",
                               "{a: 0, b: 0, c: 2, d_mm: -300}");
   text = replaced(text, "{xyz_mm: [0, 0, 100], rpy_deg: [0, 0, 0]}",
                   "{xyz_mm: [10, -20, 130], rpy_deg: [0, 0, 90]}");
@@ -218,7 +194,7 @@ TEST(ConfigLoad, BuildsCalibrationObjects) {
 }
 
 TEST(ConfigLoad, DivisionDistortionModel) {
-  const std::string text = replaced(kMinimal, "  laser_plane:",
+  const std::string text = replaced(kMinimalCell, "  laser_plane:",
                                     "  distortion: {model: division, k: -0.25}\n  laser_plane:");
   const CellConfig c = load_ok(text);
   EXPECT_EQ(c.calibration.distortion.model, seamtrack::DistortionModel::division);
@@ -226,7 +202,7 @@ TEST(ConfigLoad, DivisionDistortionModel) {
 }
 
 TEST(ConfigLoad, AcceptsBothSensorResolutionsAndAnRoi) {
-  std::string text = replaced(kMinimal, "  width_px: 1536\n  height_px: 1024\n",
+  std::string text = replaced(kMinimalCell, "  width_px: 1536\n  height_px: 1024\n",
                               "  width_px: 2592\n  height_px: 2048\n"
                               "  roi: {x_px: 100, y_px: 600, width_px: 2492, height_px: 800}\n");
   const CellConfig c = load_ok(text);
@@ -240,10 +216,10 @@ TEST(ConfigLoad, AcceptsBothSensorResolutionsAndAnRoi) {
 }
 
 TEST(ConfigLoad, GrooveAngleDefaultsDependOnTheJointType) {
-  const CellConfig fillet = load_ok(replaced(kMinimal, "type: v_groove", "type: fillet"));
+  const CellConfig fillet = load_ok(replaced(kMinimalCell, "type: v_groove", "type: fillet"));
   EXPECT_NEAR(fillet.joint.groove_angle_rad, 90 * kDeg, 1e-12);
   EXPECT_EQ(cfg::default_groove_angle_deg(cfg::JointType::fillet), 90.0);
-  const CellConfig lap = load_ok(replaced(kMinimal, "type: v_groove", "type: lap"));
+  const CellConfig lap = load_ok(replaced(kMinimalCell, "type: v_groove", "type: lap"));
   EXPECT_EQ(lap.joint.type, cfg::JointType::lap);
   EXPECT_DOUBLE_EQ(lap.joint.groove_angle_rad, 0.0);
   EXPECT_FALSE(cfg::default_groove_angle_deg(cfg::JointType::butt).has_value());
@@ -252,7 +228,7 @@ TEST(ConfigLoad, GrooveAngleDefaultsDependOnTheJointType) {
 TEST(ConfigLoad, SubMappingsOfOtherBackendsAreKeptAndLoaded) {
   // An integrator keeps the aravis settings while testing with the simulator.
   const std::string text = replaced(
-      kMinimal, "  height_px: 1024\n",
+      kMinimalCell, "  height_px: 1024\n",
       "  height_px: 1024\n  aravis: {device_id: Basler-1, pixel_format: Mono12}\n"
       "  v4l2: {}\n");
   const CellConfig c = load_ok(text);
@@ -268,7 +244,7 @@ TEST(ConfigLoad, SubMappingsOfOtherBackendsAreKeptAndLoaded) {
 }
 
 TEST(ConfigLoad, OptionalWelderInputsAndLogFile) {
-  std::string text = replaced(kMinimal, "welder:\n  backend: sim\n",
+  std::string text = replaced(kMinimalCell, "welder:\n  backend: sim\n",
                               "welder:\n  backend: modbus\n"
                               "  modbus: {host: 127.0.0.1, arc_on_coil: 4}\n"
                               "logging: {file: /tmp/seamtrack-test.log, level: debug}\n");
@@ -286,7 +262,7 @@ TEST(ConfigLoad, OptionalWelderInputsAndLogFile) {
 }
 
 TEST(ConfigLoad, EmptyOptionalSectionsMeanDefaults) {
-  const CellConfig c = load_ok(kMinimal + "safety:\nrealtime:\n  threads:\nlogging: {}\n");
+  const CellConfig c = load_ok(kMinimalCell + "safety:\nrealtime:\n  threads:\nlogging: {}\n");
   EXPECT_DOUBLE_EQ(c.safety.robot_state_timeout_s, 0.1);
   EXPECT_EQ(c.realtime.capture.priority, 70);
 }
@@ -373,12 +349,12 @@ TEST(ConfigLoad, DocumentedKeysAreConsistent) {
 namespace {
 
 std::string with_scenario(const std::string& value) {
-  return replaced(kMinimal, "  height_px: 1024\n",
+  return replaced(kMinimalCell, "  height_px: 1024\n",
                   "  height_px: 1024\n  sim:\n    scenario: " + value + "\n");
 }
 
 TEST(ConfigLoad, SimScenarioDefaultsToNone) {
-  const CellConfig c = load_ok(kMinimal);
+  const CellConfig c = load_ok(kMinimalCell);
   ASSERT_TRUE(c.camera.sim.has_value());
   EXPECT_EQ(c.camera.sim->scenario, "");
   EXPECT_EQ(load_ok(with_scenario("\"\"")).camera.sim->scenario, "");
@@ -431,7 +407,7 @@ TEST(ConfigLoad, SimScenarioErrors) {
             "t.yaml:8: camera.sim.scenario: expected a path (absolute, or relative to this "
             "file's folder), got a list");
   const LoadResult typo = parse_cell_config(
-      replaced(kMinimal, "  height_px: 1024\n", "  height_px: 1024\n  sim:\n    scenaro: a.yaml\n"),
+      replaced(kMinimalCell, "  height_px: 1024\n", "  height_px: 1024\n  sim:\n    scenaro: a.yaml\n"),
       "t.yaml");
   ASSERT_EQ(typo.errors.size(), 1u) << all_errors(typo);
   EXPECT_EQ(typo.errors[0].to_string(),

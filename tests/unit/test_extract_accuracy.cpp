@@ -3,8 +3,10 @@
 // numbers a tracking run sees.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/sim/random.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
+#include "test_support.hpp"
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -20,21 +22,7 @@ using namespace seamtrack;
 
 namespace {
 
-config::CellConfig sim_cell() {
-  auto r = config::load_cell_config(std::string(SEAMTRACK_SOURCE_DIR) + "/config/sim-cell.yaml");
-  EXPECT_TRUE(r.ok());
-  return *r.config;
-}
-
-extract::Joint to_joint(config::JointType t) {
-  switch (t) {
-    case config::JointType::v_groove: return extract::Joint::v_groove;
-    case config::JointType::fillet: return extract::Joint::fillet;
-    case config::JointType::lap: return extract::Joint::lap;
-    case config::JointType::butt: return extract::Joint::butt;
-  }
-  return extract::Joint::v_groove;
-}
+using seamtrack::test::sim_cell;
 
 /// A straight seam (the plates are planar, as test coupons are) or a gently bent spatial one.
 enum class SeamShape { straight, spatial };
@@ -111,7 +99,7 @@ TEST_P(ExtractAccuracyClean, SeamPointMedianAndP99OnIndependentFrames) {
   auto cell = sim::SimCell::create(cfg, base_scenario(joint, 21), clock, err);
   ASSERT_TRUE(cell) << err;
   hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
-  extract::Extractor x(to_joint(joint), img.width, img.height, {}, cfg.calibration.sensor_model());
+  extract::Extractor x(runtime::to_extract_joint(joint), img.width, img.height, {}, cfg.calibration.sensor_model());
   const double len = cell->workpiece().curve().length();
   std::vector<double> errors;
   int invalid = 0, frames = 0;

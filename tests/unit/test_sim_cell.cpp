@@ -2,6 +2,7 @@
 // consistency of the rendered truth with the cell's own sensor model.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
+#include "test_support.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,11 +15,7 @@ using namespace seamtrack::sim;
 
 namespace {
 
-config::CellConfig sim_cell() {
-  const auto r = config::load_cell_config(std::string(SEAMTRACK_SOURCE_DIR) + "/config/sim-cell.yaml");
-  EXPECT_TRUE(r.ok());
-  return *r.config;
-}
+using seamtrack::test::sim_cell;
 
 Scenario straight(config::JointType joint) {
   Scenario s;

@@ -1,6 +1,7 @@
 // Simulator geometry: the seam curve, the joint profiles and the laser-plane stripe.
 #include "seamtrack/sim/seam_curve.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+#include "sim_support.hpp"
 
 #include <gtest/gtest.h>
 
@@ -57,28 +58,7 @@ SeamCurve curved_seam() {
   return SeamCurve(pts);
 }
 
-JointSpec joint(JointType t) {
-  JointSpec j;
-  j.type = t;
-  switch (t) {
-    case JointType::v_groove:
-      j.groove_angle_rad = 60 * kDeg;
-      j.root_gap_mm = 2;
-      j.thickness_mm = 10;
-      break;
-    case JointType::fillet:
-      j.groove_angle_rad = 90 * kDeg;
-      break;
-    case JointType::lap:
-      j.thickness_mm = 3;
-      break;
-    case JointType::butt:
-      j.root_gap_mm = 2;
-      j.thickness_mm = 8;
-      break;
-  }
-  return j;
-}
+JointSpec joint(JointType t) { return test::reference_joint(t); }
 
 double dist_to_polyline(const Vec2& p, std::span<const Vec2> poly) {
   double best = std::numeric_limits<double>::infinity();

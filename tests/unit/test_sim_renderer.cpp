@@ -1,6 +1,7 @@
 // Simulator rendering: the laser-stripe image, its effects and its ground truth.
 #include "seamtrack/sim/renderer.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+#include "sim_support.hpp"
 
 #include <gtest/gtest.h>
 
@@ -49,28 +50,7 @@ RefSensor reference_sensor(bool large = false) {
   return s;
 }
 
-JointSpec joint(JointType t) {
-  JointSpec j;
-  j.type = t;
-  switch (t) {
-    case JointType::v_groove:
-      j.groove_angle_rad = 60 * kDeg;
-      j.root_gap_mm = 2;
-      j.thickness_mm = 10;
-      break;
-    case JointType::fillet:
-      j.groove_angle_rad = 90 * kDeg;
-      break;
-    case JointType::lap:
-      j.thickness_mm = 3;
-      break;
-    case JointType::butt:
-      j.root_gap_mm = 2;
-      j.thickness_mm = 8;
-      break;
-  }
-  return j;
-}
+JointSpec joint(JointType t) { return test::reference_joint(t); }
 
 // A gently curved seam, or a straight one (then the seam point is on the optical axis).
 Workpiece make_workpiece(JointType t, bool curved = true) {

@@ -5,6 +5,7 @@
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/sim/scenario.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
+#include "test_support.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -20,6 +21,10 @@
 #include <vector>
 
 namespace {
+
+using seamtrack::test::joined;
+using seamtrack::test::replaced;
+using seamtrack::test::sim_cell;
 
 using namespace seamtrack;
 using seamtrack::sim::FaultType;
@@ -52,19 +57,6 @@ faults:
   - {at_s: 12.0, type: robot_deviation, mm: 5}
   - {at_s: 3, type: camera_stall, duration_s: 0.5}
 )";
-
-std::string replaced(std::string text, const std::string& from, const std::string& to) {
-  const auto pos = text.find(from);
-  EXPECT_NE(pos, std::string::npos) << "test bug: '" << from << "' not in the text";
-  if (pos != std::string::npos) text.replace(pos, from.size(), to);
-  return text;
-}
-
-std::string joined(const std::vector<std::string>& v) {
-  std::string s;
-  for (const auto& e : v) s += "  " + e + "\n";
-  return s;
-}
 
 std::vector<std::string> errors_of(const std::string& text) {
   const ScenarioLoad r = parse_scenario(text, "s.yaml");
@@ -105,13 +97,6 @@ const std::string kMinimal =
     "  joint: butt\n"
     "  seam:\n"
     "    points_mm: [[400, -120, 200], [400, 130, 200]]\n";
-
-config::CellConfig sim_cell() {
-  const auto r =
-      config::load_cell_config(std::string(SEAMTRACK_SOURCE_DIR) + "/config/sim-cell.yaml");
-  EXPECT_TRUE(r.ok());
-  return r.config.value_or(config::CellConfig{});
-}
 
 // ---------------------------------------------------------------------------------------
 // Loading.

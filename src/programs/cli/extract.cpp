@@ -2,6 +2,7 @@
 #include "cli.hpp"
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/runtime/extraction.hpp"
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -29,16 +30,6 @@ std::optional<extract::Joint> joint_from(const std::string& s) {
   if (s == "lap") return extract::Joint::lap;
   if (s == "butt") return extract::Joint::butt;
   return std::nullopt;
-}
-
-extract::Joint joint_from(config::JointType t) {
-  switch (t) {
-    case config::JointType::v_groove: return extract::Joint::v_groove;
-    case config::JointType::fillet: return extract::Joint::fillet;
-    case config::JointType::lap: return extract::Joint::lap;
-    case config::JointType::butt: return extract::Joint::butt;
-  }
-  return extract::Joint::v_groove;
 }
 
 nlohmann::json px(const Vec2& p) { return {p.x(), p.y()}; }
@@ -125,7 +116,7 @@ int run(const Args& a) {
     }
     joint = *j;
   } else if (cell) {
-    joint = joint_from(cell->joint.type);
+    joint = runtime::to_extract_joint(cell->joint.type);
   } else {
     std::cerr << "seamtrack extract: --joint is required without --config\n";
     return kBadInput;
