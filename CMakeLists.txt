@@ -64,6 +64,14 @@ add_library(seamtrack_extract STATIC ${SEAMTRACK_EXTRACT_SOURCES})
 target_include_directories(seamtrack_extract SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(seamtrack_extract PUBLIC seamtrack_core opencv_core opencv_imgproc PRIVATE seamtrack_warnings)
 
+# ---- calib: sensor calibration (camera, laser plane, hand-eye, square check); pure code on
+# cv::Mat and the core model types, no threads, clocks or file I/O (the CLI reads the files) ----
+file(GLOB_RECURSE SEAMTRACK_CALIB_SOURCES CONFIGURE_DEPENDS src/calib/*.cpp)
+add_library(seamtrack_calib STATIC ${SEAMTRACK_CALIB_SOURCES})
+target_include_directories(seamtrack_calib SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(seamtrack_calib PUBLIC seamtrack_core seamtrack_extract opencv_core opencv_imgproc opencv_calib3d
+                      PRIVATE yaml-cpp seamtrack_warnings)
+
 # ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
@@ -83,7 +91,7 @@ add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
-target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim ${OpenCV_LIBS} CLI11::CLI11
+target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
 
 if(SEAMTRACK_BUILD_TESTS)

@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 file(GLOB SEAMTRACK_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(seamtrack_unit_tests ${SEAMTRACK_UNIT_TEST_SOURCES})
-target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
+target_link_libraries(seamtrack_unit_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> $<TARGET_NAME_IF_EXISTS:seamtrack_calib> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
                       ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
 target_compile_definitions(seamtrack_unit_tests PRIVATE
   SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -30,6 +30,12 @@ if(SEAMTRACK_BUILD_BENCHMARKS)
     target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime seamtrack_config $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
                           benchmark::benchmark benchmark::benchmark_main)
     set_target_properties(seamtrack_bench PROPERTIES OUTPUT_NAME seamtrack-bench)
+    # OpenCV contrib's KCF tracker, benchmarked as the ROI-tracking alternative (MULTI §3.1.1).
+    find_package(OpenCV 4 QUIET COMPONENTS tracking)
+    if(TARGET opencv_tracking)
+      target_link_libraries(seamtrack_bench PRIVATE opencv_tracking)
+      target_compile_definitions(seamtrack_bench PRIVATE SEAMTRACK_HAVE_KCF=1)
+    endif()
   endif()
 endif()
 

@@ -1,7 +1,7 @@
 # Straight square-butt joint, clean images: the simplest run there is.
 #   seamtrack render --config config/sim-cell.yaml --scenario config/scenarios/butt-straight.yaml --out /tmp/frames
 seed: 1
-duration_s: 20
+duration_s: 45
 workpiece:
   joint: butt
   root_gap_mm: 1.0

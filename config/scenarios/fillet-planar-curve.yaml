@@ -1,6 +1,6 @@
 # Fillet (inside corner, 90 degrees) along a curve in the XY plane.
 seed: 11
-duration_s: 20
+duration_s: 45
 workpiece:
   joint: fillet
   groove_angle_deg: 90        # angle between the two plates

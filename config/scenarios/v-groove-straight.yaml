@@ -1,7 +1,7 @@
 # Straight V-groove (60 degrees, 0.5 mm root gap, 5 mm plate), light noise, torch started
 # 2 mm off the seam sideways and 1 mm high.
 seed: 7
-duration_s: 20
+duration_s: 45
 workpiece:
   joint: v_groove
   groove_angle_deg: 60

@@ -174,7 +174,10 @@ SimCell::~SimCell() = default;
 hal::Camera& SimCell::camera() { return *camera_; }
 
 Transform SimCell::start_pose() const {
+  // Where an integrator teaches the start: on the seam's normal at the working pitch (the
+  // torch's stand-off, tracking.pitch_mm) above the seam start, then the scenario's offset.
   Transform p = workpiece_.tool_pose_on_seam(scenario_.robot.start_s_mm);
+  p.translation() -= cell_.tracking.pitch_mm * p.linear().col(2);
   p.translation() += scenario_.robot.start_offset_mm;
   return p;
 }

@@ -131,6 +131,7 @@ void CenterLine::clear() {
   roi_v0 = 0;
   roi_v1 = 0;
   from_prior = false;
+  image = GrayView{};
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1146,6 +1147,7 @@ int CenterLineExtractor::extract(const GrayView& img, const CenterLine* prior, C
   if (img.empty() || img.width > w_ || img.height > h_ || img.stride < img.width || img.width < kGroup) {
     return 0;
   }
+  out.image = img;
   // The extractor's buffers are for w_ x h_; a smaller image uses the first columns / rows.
   const int w_full = w_, ng_full = ng_;
   w_ = img.width;

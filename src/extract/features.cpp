@@ -11,6 +11,8 @@
 // them. No allocation, no exceptions: every buffer is sized in the constructor.
 #include "seamtrack/extract/features.hpp"
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -441,6 +443,10 @@ bool FeatureExtractor::extract(const CenterLine& line, JointFeatures& out) {
     out.reason = "line wider than the extractor";
     return false;
   }
+  img_ = (line.image.empty() || line.image.width != line.width || line.peak.size() != line.v.size())
+             ? GrayView{}
+             : line.image;
+  line_ = &line;
   int n = collect(line);
   const int max_run = joint_ == Joint::butt ? std::min(2, p_.spike_max_run) : p_.spike_max_run;
   n = remove_spikes(n, max_run);
@@ -450,8 +456,10 @@ bool FeatureExtractor::extract(const CenterLine& line, JointFeatures& out) {
     case Joint::v_groove: ok = v_groove(n, out); break;
     case Joint::fillet: ok = fillet(n, out); break;
     case Joint::lap: ok = lap(n, out); break;
-    case Joint::butt: ok = butt(n, out); break;
+    case Joint::butt: ok = img_.empty() ? butt(n, out) : butt_image(n, out); break;
   }
+  img_ = GrayView{};
+  line_ = nullptr;
   if (!ok) {
     if (out.reason[0] == '\0') out.reason = "no joint found";
     out.valid = false;
@@ -606,6 +614,300 @@ double fit_confidence(const Line* const* lines, int count, const int* min_pts,
   return std::sqrt(c_rms) * clamp01(sup) * inl * (0.5 + 0.5 * c_exp);
 }
 
+
+// The end of both butt models: the share of points the plates explain (all, and next to
+// the gap), then the features (p1, p2 p12_distance_px from p0 along the plates) and the
+// confidence (scaled by conf_factor).
+template <class F>
+bool butt_result(const Pts& P, const Line& L, const Line& R, const Vec2& el, const Vec2& er, const Vec2& p0,
+                 double width, double W, int min_pts, const FeatureParams& p, F explained_at,
+                 double conf_factor, JointFeatures& out) {
+  const double share = share_in(P, -1e9, 1e9, explained_at);
+  const double local = share_in(P, el.x() - W, er.x() + W, explained_at);
+  if (share < D(p.min_explained)) {
+    out.reason = "shape does not fit";
+    return false;
+  }
+  if (local < D(p.min_explained_local)) {
+    out.reason = "stray points at the joint";
+    return false;
+  }
+  const double d = D(p.p12_distance_px);
+  out.points.set("p0", p0);
+  out.points.set("p1", el - (d - 0.5 * width) * L.dir());
+  out.points.set("p2", er + (d - 0.5 * width) * R.dir());
+  out.points.set("edge_l", el);
+  out.points.set("edge_r", er);
+  out.seam_px = p0;
+  const Line* lines[2] = {&L, &R};
+  const int mins[2] = {min_pts, min_pts};
+  out.confidence = fit_confidence(lines, 2, mins, p, share) * conf_factor;
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------
+// Image measurements at corners (lap, butt), when the centre line carries its frame. The
+// per-column centres cannot locate a corner to a fraction of a pixel: a steep face crosses
+// ~5 columns that are all wide, and a segment whose continuation is hidden ends in a round
+// blur that keeps its last columns bright beyond the end. The image can: across a face the
+// rows hold a symmetric ridge, and a segment's end blurs isotropically.
+
+constexpr double kSatGray = 240;    // pixels this bright may be clipped (saturated core)
+constexpr double kMinCapGray = 25;  // cap pixels used at least this far above the background
+constexpr double kRowMargin = 4;    // face rows this far (px) from the plate lines (their blur)
+constexpr double kWallRowMargin = 5.5;  // butt: wall rows start this far below the top
+constexpr int kCornerBlurPx = 8;
+constexpr double kWallClearPx = 6;    // a wall's blur reaches this far across the columns    // centre-line points this close to a corner are blurred
+
+inline int iround_d(double x) { return static_cast<int>(std::lround(x)); }
+inline int ifloor_d(double x) { return static_cast<int>(std::floor(x)); }
+inline int iceil_d(double x) { return static_cast<int>(std::ceil(x)); }
+inline double px(const GrayView& g, int u, int v) { return static_cast<double>(g.at(u, v)); }
+
+// The unlit plate next to line l over columns [c0, c1]: the darker side's mean of the rows
+// 10..14 px above / below it.
+double local_bg(const GrayView& g, const Line& l, int c0, int c1) {
+  double s[2] = {0, 0};
+  int n[2] = {0, 0};
+  for (int u = std::max(0, c0); u <= std::min(g.width - 1, c1); ++u) {
+    const int vl = iround_d(l.v(u));
+    for (int d = 10; d <= 14; ++d) {
+      for (int side = 0; side < 2; ++side) {
+        const int v = side == 0 ? vl - d : vl + d;
+        if (v >= 0 && v < g.height) {
+          s[side] += px(g, u, v);
+          ++n[side];
+        }
+      }
+    }
+  }
+  double bg = 255;
+  for (int side = 0; side < 2; ++side) {
+    if (n[side] > 0) bg = std::min(bg, s[side] / n[side]);
+  }
+  return n[0] + n[1] > 0 ? bg : 0.0;
+}
+
+// The stripe's peak gray on line l over columns [c0, c1] (the mean of the column maxima
+// within 3 rows of the line).
+double line_peak(const GrayView& g, const Line& l, int c0, int c1) {
+  double s = 0;
+  int n = 0;
+  for (int u = std::max(0, c0); u <= std::min(g.width - 1, c1); ++u) {
+    const int vl = iround_d(l.v(u));
+    double m = 0;
+    for (int v = std::max(0, vl - 3); v <= std::min(g.height - 1, vl + 3); ++v) m = std::max(m, px(g, u, v));
+    s += m;
+    ++n;
+  }
+  return n > 0 ? s / n : 0.0;
+}
+
+// The end of a segment of line l whose continuation is hidden: beyond the end the stripe
+// blurs as I = A exp(-|x - e|^2 / (2 s^2)) (round, the stripe's own blur). A weighted
+// log-quadratic fit of the unsaturated pixels beyond the end gives e (and s). The segment
+// lies on side dir of its end (+1: at larger u); u_last is its last centre-line point there.
+// Columns on the far side of u_limit (another structure's blur there) are left out.
+bool cap_end(const GrayView& g, const Line& l, double u_last, int dir, double bg, double u_limit,
+             double& eu, double& sigma) {
+  // The centre line keeps the end's brightest blurred columns (a saturated stripe stays bright
+  // ~2 px beyond its end): the end lies about that far back into the segment.
+  double e = u_last + dir * 1.5;
+  bool ok = false;
+  for (int it = 0; it < 4; ++it) {
+    Eigen::Matrix4d M = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d y = Eigen::Vector4d::Zero();
+    int cnt = 0;
+    const double vr = l.v(e);
+    for (int u = ifloor_d(e) - 8; u <= iceil_d(e) + 8; ++u) {
+      if (u < 0 || u >= g.width) continue;
+      const double x = u - e;
+      if (x * dir > -0.5 || std::abs(x) > 7 || (u - u_limit) * dir < 0) continue;
+      const double vl = l.v(u);
+      for (int v = ifloor_d(vl - 6); v <= iceil_d(vl + 6); ++v) {
+        if (v < 0 || v >= g.height) continue;
+        const double raw = px(g, u, v), I = raw - bg;
+        if (raw >= kSatGray || I < kMinCapGray) continue;
+        const double zv = v - vr;
+        const Eigen::Vector4d f(1.0, x, zv, x * x + zv * zv);
+        const double w = I * I;
+        M += w * f * f.transpose();
+        y += w * std::log(I) * f;
+        ++cnt;
+      }
+    }
+    if (cnt < 8) return false;
+    const Eigen::Vector4d c = M.ldlt().solve(y);
+    if (!(c(3) < 0) || !c.allFinite()) return false;
+    const double s2 = -0.5 / c(3);
+    const double ne = e + c(1) * s2;
+    if (!std::isfinite(ne) || std::abs(ne - u_last) > 5 || std::abs(c(2) * s2) > 1.5) return false;
+    sigma = std::sqrt(s2);
+    eu = ne;
+    e = ne;
+    ok = true;
+  }
+  return ok && sigma >= 0.8 && sigma <= 4.0;
+}
+
+// The end of a segment of line l whose continuation is hidden, from the rows of its
+// unsaturated flanks (cap_end() on all pixels, but row by row: robust to a glare gradient
+// and to a neighbour's blur that is flat along u). Beyond its end the stripe blurs round
+// (I = A exp(-(x^2 + z^2) / (2 s^2)), x the distance beyond the end, z across): in every row
+// the profile along u, taken relative to the row's own floor (beyond the end) and plateau
+// (inside the segment), is 1 inside and exp(-x^2 / (2 s^2)) beyond, the same for all rows.
+// So y = sqrt(-2 ln f) = (distance beyond the end) / s is linear in u and reaches 0 at the
+// end: one weighted line fit over the falloff pixels of all rows gives the end and s. The
+// segment lies on side dir of its end (+1: at larger u); u_last is its last centre-line
+// point there. Returns false with too few falloff pixels or a blur out of range.
+bool cap_end_rows(const GrayView& g, const Line& l, double u_last, int dir, double& eu, double& sigma) {
+  constexpr int kRows = 8, kIn0 = 4, kIn1 = 8, kOut0 = 6, kOut1 = 10, kFall = 6;
+  constexpr double kMinContrast = 30;
+  const int ue = static_cast<int>(std::lround(u_last));
+  const int vc = static_cast<int>(std::lround(l.v(u_last)));
+  const int lo_u = std::min(ue + dir * kIn1, ue - dir * kOut1), hi_u = std::max(ue + dir * kIn1, ue - dir * kOut1);
+  if (lo_u < 0 || hi_u >= g.width) return false;
+  const double v_in = l.v(ue + dir * 0.5 * (kIn0 + kIn1));  // the line's row at the plateau columns
+  double rv[2 * kRows + 1], rfl[2 * kRows + 1], rP[2 * kRows + 1];
+  int rows = 0;
+  // The stripe's cross profile from its unsaturated flank rows: ln P = ln A - z^2 / (2 s^2).
+  double sw = 0, sz = 0, sl = 0, szz = 0, szl = 0;
+  for (int dv = -kRows; dv <= kRows; ++dv) {
+    const int v = vc + dv;
+    if (v < 0 || v >= g.height) continue;
+    double pl = 0, fl = 0, mx = 0;
+    for (int k = kIn0; k <= kIn1; ++k) {
+      const double x = px(g, ue + dir * k, v);
+      pl += x;
+      mx = std::max(mx, x);
+    }
+    pl /= (kIn1 - kIn0 + 1);
+    for (int k = kOut0; k <= kOut1; ++k) fl += px(g, ue - dir * k, v);
+    fl /= (kOut1 - kOut0 + 1);
+    const double P = pl - fl;
+    if (mx >= kSatGray || P < kMinContrast) continue;
+    const double z2 = (v - v_in) * (v - v_in), lp = std::log(P), w = P * P;
+    sw += w;
+    sz += w * z2;
+    sl += w * lp;
+    szz += w * z2 * z2;
+    szl += w * z2 * lp;
+    rv[rows] = v;
+    rfl[rows] = fl;
+    rP[rows] = P;
+    ++rows;
+  }
+  if (rows < 3 || sw <= 0) return false;
+  const double mz = sz / sw, ml = sl / sw, czz = szz / sw - mz * mz;
+  if (czz <= 1e-9) return false;
+  const double c = (szl / sw - mz * ml) / czz;
+  if (!(c < 0)) return false;
+  sigma = std::sqrt(-0.5 / c);
+  if (!(sigma >= 0.6 && sigma <= 4.0)) return false;
+  // Beyond the end, per row: f = exp(-x^2 / (2 s^2)), x = dir (u_end - u)... each falloff
+  // pixel gives the end as u + dir s sqrt(-2 ln f).
+  double we = 0, wue = 0;
+  int cnt = 0;
+  for (int r = 0; r < rows; ++r) {
+    for (int k = -kFall; k <= kIn0 - 1; ++k) {
+      const int u = ue + dir * k;
+      const double f = (px(g, u, static_cast<int>(rv[r])) - rfl[r]) / rP[r];
+      if (f < 0.15 || f > 0.85) continue;
+      const double y = std::sqrt(-2.0 * std::log(f));
+      const double w = (f * y) * (f * y) * rP[r] * rP[r];
+      we += w;
+      wue += w * (u + dir * sigma * y);
+      ++cnt;
+    }
+  }
+  if (cnt < 4 || we <= 0) return false;
+  eu = wue / we;
+  return std::isfinite(eu) && std::abs(eu - u_last) <= 5;
+}
+
+// Bright ridges across u in row v over columns [a, b]: the contiguous stretches above half
+// of min_pk whose peak reaches min_pk above the background; within each, the runs
+// above half that peak are the ridges (two walls whose blurs touch are one stretch but two
+// runs); their centres (centroid above that half), up to cap of them. Returns the number
+// found, -1 when a stretch touches the window's end or a run is wider than max_w (not a
+// face: a plate or the gap's bottom).
+int row_ridges(const GrayView& g, int v, int a, int b, double bg, double min_pk, double max_w,
+               double* centres, int cap) {
+  a = std::max(a, 0);
+  b = std::min(b, g.width - 1);
+  if (v < 0 || v >= g.height || b - a < 4) return -1;
+  int found = 0;
+  int u = a;
+  const double thr0 = 0.5 * min_pk;  // stretches above this are candidates
+  while (u <= b) {
+    if (px(g, u, v) - bg <= thr0) {
+      ++u;
+      continue;
+    }
+    int e = u;
+    double pk = 0;
+    while (e <= b && px(g, e, v) - bg > thr0) {
+      pk = std::max(pk, px(g, e, v) - bg);
+      ++e;
+    }
+    // [u, e) is a stretch above thr0
+    if (pk >= min_pk) {
+      if (u == a || e > b) return -1;
+      const double thr = 0.5 * pk;
+      for (int i = u; i < e;) {
+        if (px(g, i, v) - bg <= thr) {
+          ++i;
+          continue;
+        }
+        int j = i;
+        double sw = 0, swu = 0;
+        while (j < e && px(g, j, v) - bg > thr) {
+          const double w = px(g, j, v) - bg - thr;
+          sw += w;
+          swu += w * j;
+          ++j;
+        }
+        // [i, j) is a run above half the stretch's peak
+        if (j - i > max_w) return -1;
+        if (sw <= 0) return -1;
+        if (found < cap) centres[found] = swu / sw;
+        ++found;
+        i = j;
+      }
+    }
+    u = e;
+  }
+  return found;
+}
+
+// Least-squares u = um + s (v - vm) through (u_i, v_i).
+void fit_u_of_v(const double* u, const double* v, int n, Vec2& m, double& s) {
+  double su = 0, sv = 0;
+  for (int i = 0; i < n; ++i) {
+    su += u[i];
+    sv += v[i];
+  }
+  m = Vec2(su / n, sv / n);
+  double cvv = 0, cuv = 0;
+  for (int i = 0; i < n; ++i) {
+    cvv += (v[i] - m.y()) * (v[i] - m.y());
+    cuv += (v[i] - m.y()) * (u[i] - m.x());
+  }
+  s = cvv > 1e-9 ? cuv / cvv : 0.0;
+}
+
+FittedLine face_fitted(const Vec2& a, const Vec2& b, int rows) {
+  FittedLine f;
+  f.point = 0.5 * (a + b);
+  Vec2 d = b - a;
+  if (d.x() < 0 || (d.x() == 0 && d.y() < 0)) d = -d;
+  f.dir = d.norm() > 1e-9 ? Vec2(d / d.norm()) : Vec2(Vec2::UnitY());
+  f.n = rows;
+  f.u0 = static_cast<int>(std::floor(std::min(a.x(), b.x())));
+  f.u1 = static_cast<int>(std::ceil(std::max(a.x(), b.x())));
+  return f;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------
@@ -708,9 +1010,13 @@ bool FeatureExtractor::v_groove(int n, JointFeatures& out) {
       ib = i;
     }
   }
-  const double da = D(p_.bevel_distance_px);
+  // da of eq. 14, shrunk for a shallow groove (a thin plate, or a sensor that sees depth
+  // compressed) so that the bevels keep points between da and the bottom band; a groove
+  // shallower than kMinGrooveDepthPx is not told from a bump of the surface.
+  constexpr double kMinGrooveDepthPx = 10;
   const double dv_bottom = D(p_.bottom_exclude_px);
-  if (ib < 0 || dmax < da + dv_bottom + 2 * tol) {
+  const double da = std::min(D(p_.bevel_distance_px), 0.4 * (dmax - dv_bottom));
+  if (ib < 0 || dmax < std::max(kMinGrooveDepthPx, da + dv_bottom + 2 * tol)) {
     out.reason = "no groove found";
     return false;
   }
@@ -882,6 +1188,9 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
   }
   const double min_rad = D(p_.min_angle_between_lines_deg) * kDeg;
   const double W = p_.local_fit_px, cm = D(p_.corner_margin_px);
+  // The rough lines span whole plates: far from the corner, where the local lines are
+  // extrapolated over hundreds of columns, a plate's points are explained by its rough line.
+  const Line L0 = L, R0 = R;
   Vec2 p0;
   for (int pass = 0; pass < 2; ++pass) {
     out.lines.set("left", to_fitted(L));
@@ -934,7 +1243,11 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
     const Line& l = P.u[i] <= p0.x() ? L : R;
     return l.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - p0.x()));
   };
-  const double share = share_in(P, -1e9, 1e9, explained_at);
+  auto explained_far = [&](int i) {
+    const Line& l0 = P.u[i] <= p0.x() ? L0 : R0;
+    return explained_at(i) || l0.dist(P.u[i], P.v[i]) <= D(p_.explain_tol_px);
+  };
+  const double share = share_in(P, -1e9, 1e9, explained_far);
   const double local = share_in(P, p0.x() - W, p0.x() + W, explained_at);
   if (share < D(p_.min_explained)) {
     out.reason = "shape does not fit";
@@ -989,18 +1302,136 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
   bool upper_left = true;
   int edge_iu = -1, edge_il = -1;  // the last point before and the first after the edge
   double edge_gap = 0;             // columns missing at a hidden edge (its uncertainty)
+  double face_halo = 0;            // a face seen edge-on: its smeared columns reach this far
+  // With the frame (and a step tall enough to hold face rows clear of the plates' blur):
+  // the corner from the image, else from the centre line alone.
+  bool use_img = !img_.empty() && line_ != nullptr;
+  // Face rows lie this far (px) inside the two plates' lines, clear of their stripes' blur:
+  // a wide (saturated) stripe's flanks reach farther than kRowMargin.
+  double row_margin = kRowMargin;
+  if (use_img) {
+    for (int i = 0; i < n; ++i) fu[i] = D(line_->stripe_width[at(static_cast<int>(P.u[i]))]);
+    std::nth_element(fu, fu + n / 2, fu + n);
+    row_margin = std::max(kRowMargin, 0.5 * fu[n / 2] + 2.0);
+  }
+  FittedLine face_img;
+  static constexpr const char* kNoFaceRows = "no face rows";
+  auto lap_image_corner = [&](const Line& up, const Line& lo, bool up_left, double u_up_end,
+                              double u_lo_end) -> const char* {
+    const GrayView& g = img_;
+    const int dir_up = up_left ? -1 : 1;  // the upper segment lies on this side of its end
+    const int dir_lo = -dir_up;
+    const int ue_up = iround_d(u_up_end), ue_lo = iround_d(u_lo_end);
+    const int a_up = std::min(ue_up + dir_up * 10, ue_up + dir_up * 30), b_up = std::max(ue_up + dir_up * 10, ue_up + dir_up * 30);
+    const int a_lo = std::min(ue_lo + dir_lo * 10, ue_lo + dir_lo * 30), b_lo = std::max(ue_lo + dir_lo * 10, ue_lo + dir_lo * 30);
+    const double bg = 0.5 * (local_bg(g, up, a_up, b_up) + local_bg(g, lo, a_lo, b_lo));
+    const double ref = std::min(line_peak(g, up, a_up, b_up), line_peak(g, lo, a_lo, b_lo)) - bg;
+    if (ref < 20) return "edge not seen";
+    const double ua = std::min(u_up_end, u_lo_end) - 8, ub = std::max(u_up_end, u_lo_end) + 8;
+    const double uc = 0.5 * (u_up_end + u_lo_end);
+    const double v0 = std::min(up.v(uc), lo.v(uc)) + row_margin, v1 = std::max(up.v(uc), lo.v(uc)) - row_margin;
+    constexpr int kMaxRows = 64;
+    double cu[kMaxRows], cv[kMaxRows];
+    int rows = 0, lit = 0, dark = 0;
+    for (int v = iceil_d(v0); v <= ifloor_d(v1) && rows < kMaxRows; ++v, ++rows) {
+      double c[4];
+      const int nr = row_ridges(g, v, ifloor_d(ua), iceil_d(ub), bg, 0.5 * ref, 16, c, 4);
+      double mx = 0;
+      for (int u = std::max(0, ifloor_d(ua)); u <= std::min(g.width - 1, iceil_d(ub)); ++u) mx = std::max(mx, px(g, u, v) - bg);
+      if (nr == 1) {
+        cu[lit] = c[0];
+        cv[lit] = v;
+        ++lit;
+      } else if (nr == 0 && mx < 0.5 * ref) {
+        ++dark;
+      }
+    }
+    if (rows < 1) return kNoFaceRows;  // the stripes' blur fills the step: centre line only
+    if (lit == rows) {
+      // The face is seen: its rows' centres, along the plates' normal.
+      Vec2 mid;
+      double s_meas = 0;
+      fit_u_of_v(cu, cv, lit, mid, s_meas);
+      if (!face_foot(lo.uc, lo.a, lo.b, mid, root) || !face_foot(up.uc, up.a, up.b, mid, edge)) return "edge not seen";
+      const double dv = root.y() - edge.y();
+      if (std::abs(dv) < 1) return "edge not seen";
+      const double s_mod = (root.x() - edge.x()) / dv;
+      if (lit >= 3 && std::abs(s_meas - s_mod) > 0.25) return "edge not seen";  // not along the normal
+      if (std::min(root.x(), edge.x()) < ua || std::max(root.x(), edge.x()) > ub) return "edge not seen";
+      face_seen = true;
+      face_img = face_fitted(edge, root, lit);
+      return nullptr;
+    }
+    if (dark != rows) return "edge not seen";  // neither a face nor a clean shadow
+    // The face is hidden: the upper segment ends at the top edge; the root lies below it.
+    double eu = 0, sig = 0;
+    if (!cap_end(g, up, u_up_end, dir_up, bg, -dir_up * 1e9, eu, sig) && !cap_end_rows(g, up, u_up_end, dir_up, eu, sig)) return "edge not seen";
+    edge = Vec2(eu, up.v(eu));
+    if (!face_foot(lo.uc, lo.a, lo.b, edge, root)) return "edge not seen";
+    // The lower plate is hidden from the root to where it is seen again (the sheet's shadow):
+    // its segment must not reach past the root.
+    double su = 0, ssig = 0;
+    if (cap_end(g, lo, u_lo_end, dir_lo, bg, -dir_lo * 1e9, su, ssig)) {
+      if ((su - root.x()) * dir_lo < -1.0) return "edge not seen";
+    } else if ((u_lo_end - root.x()) * dir_lo < -2.5) {
+      return "edge not seen";
+    }
+    face_seen = false;
+    return nullptr;
+  };
+  // The face through the point where the centre line between iu and il crosses half way
+  // between the two plate lines; root and edge along the plates' normal from it, both within
+  // the points' columns (one column of slack).
+  auto face_at_mid = [&](const Line& up, const Line& lo, int iu, int il, Vec2& root_out, Vec2& edge_out) {
+    // Only a face seen edge-on: few columns, and wide ones (the face's rows smeared into
+    // them), at least twice the stripe's usual width. A stray run (a reflection, a ghost
+    // line) between the levels has the stripe's own width.
+    if (line_ == nullptr || line_->stripe_width.size() != line_->v.size() || P.u[il] - P.u[iu] > 12) return false;
+    for (int i = 0; i < n; ++i) fu[i] = D(line_->stripe_width[at(static_cast<int>(P.u[i]))]);
+    std::nth_element(fu, fu + n / 2, fu + n);
+    const double w_med = fu[n / 2];
+    int wide = 0;
+    for (int i = iu + 1; i < il; ++i) {
+      if (D(line_->stripe_width[at(static_cast<int>(P.u[i]))]) >= 2 * w_med) ++wide;
+    }
+    if (!(w_med > 0) || 2 * wide < il - iu - 1) return false;
+    for (int i = iu; i < il; ++i) {
+      const double f0 = P.v[i] - 0.5 * (up.v(P.u[i]) + lo.v(P.u[i]));
+      const double f1 = P.v[i + 1] - 0.5 * (up.v(P.u[i + 1]) + lo.v(P.u[i + 1]));
+      if (f0 == f1 || f0 * f1 > 0) continue;
+      const double t = f0 / (f0 - f1);
+      const Vec2 q(P.u[i] + t * (P.u[i + 1] - P.u[i]), 0.5 * (up.v(P.u[i]) + lo.v(P.u[i])));
+      if (!face_foot(lo.uc, lo.a, lo.b, q, root_out) || !face_foot(up.uc, up.a, up.b, q, edge_out)) return false;
+      return std::min(root_out.x(), edge_out.x()) >= P.u[iu] - 1 && std::max(root_out.x(), edge_out.x()) <= P.u[il] + 1;
+    }
+    return false;
+  };
   for (int pass = 0; pass < 2; ++pass) {
     if (angle_deg(L, R) > D(p_.lap_max_angle_deg)) {
       out.reason = "lines not parallel";
       return false;
     }
     const double us = pass == 0 ? us0 : edge.x();
+    if (pass == 0) {
+      // The rough lines span whole segments; a bent or perspective-curved stripe leaves their
+      // ends off them. Refit each on a window next to the split first (kept when they fit).
+      const Line rl = L, rr = R;
+      Line l2, r2;
+      if (fit_window(P, us - W, us - cm, true, min_pts, [&](int i) { return rl.dist(P.u[i], P.v[i]) <= 3 * tol; },
+                     fu, fv, m, tol, l2) &&
+          fit_window(P, us + cm, us + W, false, min_pts, [&](int i) { return rr.dist(P.u[i], P.v[i]) <= 3 * tol; },
+                     fu, fv, m, tol, r2)) {
+        L = l2;
+        R = r2;
+      }
+    }
     const double step = R.v(us) - L.v(us);  // > 0: the right part is lower (deeper)
     if (std::abs(step) < std::max(static_cast<double>(p_.lap_min_step_px), 2 * tol)) {
       out.reason = "no step found";
       return false;
     }
     upper_left = step > 0;
+    if (pass == 0 && std::abs(step) < 2 * kRowMargin + 2) use_img = false;  // no face rows
     out.lines.clear();
     out.lines.set("upper", to_fitted(upper_left ? L : R));
     out.lines.set("lower", to_fitted(upper_left ? R : L));
@@ -1031,15 +1462,40 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
     }
     edge_iu = iu;
     edge_il = il;
-    // The edge zone is compact: no hole in it wider than max_edge_gap_px.
+    // The edge zone is compact: no hole in it wider than max_edge_gap_px (with the image: than
+    // the corner's blurred columns, which the centre line may refuse as too wide).
+    // A lit face seen edge-on is refused column by column as too wide: up to twice that
+    // when the face rows are measured in the image.
+    const double max_hole = use_img ? std::max(p_.max_edge_gap_px, 2 * kCornerBlurPx)
+                            : !img_.empty() ? std::max(p_.max_edge_gap_px, kCornerBlurPx)
+                                            : p_.max_edge_gap_px;
     for (int i = iu + 1; i <= il; ++i) {
-      if (P.u[i] - P.u[i - 1] - 1 > p_.max_edge_gap_px) {
+      if (P.u[i] - P.u[i - 1] - 1 > max_hole) {
         out.reason = "edge not seen";
         return false;
       }
     }
     const Line& up = upper_left ? L : R;
     const Line& lo = upper_left ? R : L;
+    if (use_img) {
+      const double u_up_end = upper_left ? P.u[iu] : P.u[il];
+      const double u_lo_end = upper_left ? P.u[il] : P.u[iu];
+      if (pass == 0) {
+        // Rough, for the refinement windows only.
+        const double ue = 0.5 * (P.u[iu] + P.u[il]);
+        edge = Vec2(ue, up.v(ue));
+        root = Vec2(ue, lo.v(ue));
+      } else {
+        const char* why = lap_image_corner(up, lo, upper_left, u_up_end, u_lo_end);
+        if (why == kNoFaceRows) {
+          use_img = false;
+        } else if (why != nullptr) {
+          out.reason = why;
+          return false;
+        }
+      }
+    }
+    if (!use_img) {
     // Points between the two: the edge face when they step monotonically from one line to
     // the other.
     const int nb = il - iu - 1;
@@ -1062,6 +1518,12 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
         return false;
       }
       face_seen = true;
+    } else if (mono && nb >= 2 && face_at_mid(up, lo, iu, il, root, edge)) {
+      // A face seen nearly edge-on (its columns wide, their centres smeared along it): the
+      // face through where the centre line crosses half way between the two levels, along
+      // the plates' normal. Its smeared columns are explained as the face.
+      face_seen = false;
+      face_halo = 0.5 * (P.u[il] - P.u[iu]) + 0.5;
     } else if (mono && nb == 1) {
       // One point of the face: the face through it along the plates' normal. It must sit
       // right between the two segments, and the face through it must meet both there.
@@ -1079,27 +1541,45 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
       // Face hidden: the top edge is where the upper segment ends and the lower one begins
       // (the same image point); the root lies below it along the plates' normal.
       const double gap = P.u[il] - P.u[iu] - 1;
-      if (gap > p_.max_edge_gap_px) {
+      if (gap > max_hole) {
         out.reason = "edge not seen";
         return false;
       }
       edge_gap = gap;
       const double ue = 0.5 * (P.u[iu] + P.u[il]);
       edge = Vec2(ue, up.v(ue));
+      // With the frame: the upper segment's end measured in the image (the lower plate's
+      // stripe is often shadowed short of the root, so the midpoint of the two ends is not
+      // the edge). Without it (or when that fails) a gap wider than max_edge_gap_px is refused.
+      double eu = 0, sig = 0;
+      if (!img_.empty() &&
+          cap_end_rows(img_, up, upper_left ? P.u[iu] : P.u[il], upper_left ? -1 : 1, eu, sig) &&
+          std::abs(eu - ue) <= gap + 3) {
+        edge = Vec2(eu, up.v(eu));
+        edge_gap = 0;
+      } else if (gap > p_.max_edge_gap_px) {
+        out.reason = "edge not seen";
+        return false;
+      }
       if (!face_foot(lo.uc, lo.a, lo.b, edge, root)) {
         out.reason = "edge not seen";
         return false;
       }
     }
+    }  // centre line only
     if (pass == 1) break;
     // Refine both lines on windows next to the edge, each on its own side.
     const Line rl = L, rr = R;
     const double ul = std::min(edge.x(), root.x()), ur = std::max(edge.x(), root.x());
     const double ulast = P.u[iu], ufirst = P.u[il];
+    // With the image, the corner's blurred columns (both sides) stay out of the plate fits.
+    const double ml = use_img ? std::max(cm, static_cast<double>(kCornerBlurPx)) : cm;
+    const double ul_end = use_img ? std::min(ul, ulast) - ml : std::min(ul - cm, static_cast<double>(ulast));
+    const double ur_beg = use_img ? std::max(ur, ufirst) + ml : std::max(ur + cm, static_cast<double>(ufirst));
     const bool ok =
-        fit_window(P, ul - cm - W, std::min(ul - cm, static_cast<double>(ulast)), true, min_pts,
+        fit_window(P, ul_end - W, ul_end, true, min_pts,
                    [&](int i) { return rl.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, L) &&
-        fit_window(P, std::max(ur + cm, static_cast<double>(ufirst)), ur + cm + W, false, min_pts,
+        fit_window(P, ur_beg, ur_beg + W, false, min_pts,
                    [&](int i) { return rr.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, R);
     if (!ok) {
       out.reason = "too few points";
@@ -1111,25 +1591,28 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
   out.lines.clear();
   out.lines.set("upper", to_fitted(up));
   out.lines.set("lower", to_fitted(lo));
-  if (face_seen) out.lines.set("face", to_fitted(F));
+  if (face_seen) out.lines.set("face", use_img ? face_img : to_fitted(F));
   if (L.rms > D(p_.max_line_rms_px) || R.rms > D(p_.max_line_rms_px)) {
     out.reason = "residual too large";
     return false;
   }
   const double ue = edge.x();
+  // Points between the two levels next to the edge: the face (with the image: its blurred
+  // columns, about 3 px either side of it).
+  const double bz = std::max(use_img && face_seen ? 4.0 : 1.0, face_halo);
   int explained = 0;
   for (int i = 0; i < n; ++i) {
     const double u = P.u[i], v = P.v[i];
-    const Line& l = u <= ue ? L : R;
-    const bool between = u >= std::min(ue, root.x()) - 1 && u <= std::max(ue, root.x()) + 1 &&
+    const Line& l = i <= edge_iu ? L : R;  // each segment against its own line (an end's blur may pass ue)
+    const bool between = u >= std::min(ue, root.x()) - bz && u <= std::max(ue, root.x()) + bz &&
                          v >= std::min(up.v(u), lo.v(u)) - tol && v <= std::max(up.v(u), lo.v(u)) + tol;
     if (l.dist(u, v) <= explain_tol(std::abs(u - ue)) || between) ++explained;
   }
   const double share = static_cast<double>(explained) / n;
   const double local = share_in(P, ue - W, ue + W, [&](int i) {
     const double u = P.u[i], v = P.v[i];
-    const Line& l = u <= ue ? L : R;
-    const bool between = u >= std::min(ue, root.x()) - 1 && u <= std::max(ue, root.x()) + 1 &&
+    const Line& l = i <= edge_iu ? L : R;
+    const bool between = u >= std::min(ue, root.x()) - bz && u <= std::max(ue, root.x()) + bz &&
                          v >= std::min(up.v(u), lo.v(u)) - tol && v <= std::max(up.v(u), lo.v(u)) + tol;
     return l.dist(u, v) <= explain_tol(std::abs(u - ue)) || between;
   });
@@ -1138,8 +1621,8 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
   const double near = share_in(P, std::min(ue, root.x()) - near_px, std::max(ue, root.x()) + near_px,
                                [&](int i) {
     const double u = P.u[i], v = P.v[i];
-    const Line& l = u <= ue ? L : R;
-    const bool between = u >= std::min(ue, root.x()) - 1 && u <= std::max(ue, root.x()) + 1 &&
+    const Line& l = i <= edge_iu ? L : R;
+    const bool between = u >= std::min(ue, root.x()) - bz && u <= std::max(ue, root.x()) + bz &&
                          v >= std::min(up.v(u), lo.v(u)) - tol && v <= std::max(up.v(u), lo.v(u)) + tol;
     return l.dist(u, v) <= 2 * tol || between;
   });
@@ -1171,12 +1654,13 @@ bool FeatureExtractor::lap(int n, JointFeatures& out) {
     const double lim = std::max(2.5 * std::max(L.rms, R.rms), 0.6);
     double s2l = 0, s2r = 0;
     int cl = 0, cr = 0;
+    const double blur = std::max(use_img ? static_cast<double>(kCornerBlurPx) : 0.0, face_halo);
     for (int i = 0; i < n; ++i) {
-      if (P.u[i] >= ea - 0.5 * near_px && P.u[i] < ea) {
+      if (i <= edge_iu && P.u[i] >= ea - 0.5 * near_px && P.u[i] < ea - blur) {
         const double d = L.dist(P.u[i], P.v[i]);
         s2l += d * d;
         ++cl;
-      } else if (P.u[i] > eb && P.u[i] <= eb + 0.5 * near_px) {
+      } else if (i >= edge_il && P.u[i] > eb + blur && P.u[i] <= eb + 0.5 * near_px) {
         const double d = R.dist(P.u[i], P.v[i]);
         s2r += d * d;
         ++cr;
@@ -1393,27 +1877,199 @@ bool FeatureExtractor::butt(int n, JointFeatures& out) {
     const Line& l = P.u[i] <= p0.x() ? L : R;
     return l.dist(P.u[i], P.v[i]) <= explain_tol(std::max({0.0, el.x() - P.u[i], P.u[i] - er.x()}));
   };
-  const double share = share_in(P, -1e9, 1e9, explained_at);
-  const double local = share_in(P, el.x() - W, er.x() + W, explained_at);
-  if (share < D(p_.min_explained)) {
-    out.reason = "shape does not fit";
+  return butt_result(P, L, R, el, er, p0, width, W, min_pts, p_, explained_at, hole_gap ? 0.6 : 1.0, out);
+}
+
+// butt, with the frame: the gap is where the top line breaks; its edges come from the image.
+// Seen from anywhere but right above the gap, one wall faces the camera (a steep ridge going
+// down from that plate's edge) and the other plate's stripe simply ends at its edge (its wall
+// faces away); from right above, both walls show. A break without any wall going down is a
+// hole in the stripe, not the gap: refused.
+bool FeatureExtractor::butt_image(int n, JointFeatures& out) {
+  const Pts P{su_.data(), sv_.data(), n};
+  auto explain_tol = [&](double du) { return D(p_.explain_tol_px) + kBendPerPx * du; };
+  const double tol = D(p_.inlier_tol_px);
+  const int min_pts = std::max(3, p_.min_points_per_line);
+  if (n < 2 * min_pts + 1) {
+    out.reason = "too few points";
     return false;
   }
-  if (local < D(p_.min_explained_local)) {
-    out.reason = "stray points at the joint";
+  double* fu = fu_.data();
+  double* fv = fv_.data();
+  std::uint8_t* m = flag_.data();
+  const double tol_top = std::max(tol, 2.0);
+  Line T;
+  if (!fit_where(P, [](int) { return true; }, fu, fv, m, tol_top, T, 2 * kRoughCap) ||
+      T.inlier_share() < 0.5) {
+    out.reason = "no top surface";
     return false;
   }
-  const double d = D(p_.p12_distance_px);
-  out.points.set("p0", p0);
-  out.points.set("p1", el - (d - 0.5 * width) * L.dir());
-  out.points.set("p2", er + (d - 0.5 * width) * R.dir());
-  out.points.set("edge_l", el);
-  out.points.set("edge_r", er);
-  out.seam_px = p0;
-  const Line* lines[2] = {&L, &R};
-  const int mins[2] = {min_pts, min_pts};
-  out.confidence = fit_confidence(lines, 2, mins, p_, share) * (hole_gap ? 0.6 : 1.0);
-  return true;
+  // On the top surface: near its line and as bright as the stripe there (a plate's blurred
+  // end and a wall's blurred corner keep a few dimmer centre-line points next to the gap).
+  const auto peak_at = [&](int i) { return D(line_->peak[at(static_cast<int>(P.u[i]))]); };
+  for (int i = 0; i < n; ++i) fu[i] = peak_at(i);
+  std::nth_element(fu, fu + n / 2, fu + n);
+  const double min_top_peak = 0.6 * fu[n / 2];
+  auto on = [&](int i) { return T.dist(P.u[i], P.v[i]) <= tol_top && peak_at(i) >= min_top_peak; };
+  const double min_gap = D(p_.butt_min_gap_px), max_gap = D(p_.butt_max_gap_px);
+  // The breaks of the top line at least min_gap columns long: exactly one is the gap.
+  int breaks = 0, ia = -1, ib = -1, prev_on = -1;
+  for (int i = 0; i < n; ++i) {
+    if (!on(i)) continue;
+    if (prev_on >= 0 && P.u[i] - P.u[prev_on] - 1 >= min_gap) {
+      ++breaks;
+      ia = prev_on;
+      ib = i;
+    }
+    prev_on = i;
+  }
+  if (breaks == 0) {
+    out.reason = "no gap found";
+    return false;
+  }
+  if (breaks > 1) {
+    out.reason = "ambiguous gap";
+    return false;
+  }
+  if (P.u[ib] - P.u[ia] - 1 > max_gap + 2 * kCornerBlurPx) {
+    out.reason = "gap too wide";
+    return false;
+  }
+  // The plates' lines on windows next to the gap, clear of the corners' blur.
+  const double W = p_.local_fit_px, cb = kCornerBlurPx;
+  Line L, R;
+  if (!fit_window(P, P.u[ia] - cb - W, P.u[ia] - cb, true, min_pts, on, fu, fv, m, tol, L) ||
+      !fit_window(P, P.u[ib] + cb, P.u[ib] + cb + W, false, min_pts, on, fu, fv, m, tol, R)) {
+    out.reason = "too few points";
+    return false;
+  }
+  out.lines.set("left", to_fitted(L));
+  out.lines.set("right", to_fitted(R));
+  const double uc = 0.5 * (P.u[ia] + P.u[ib]);
+  if (std::abs(L.v(uc) - R.v(uc)) > D(p_.butt_max_mismatch_px) ||
+      angle_deg(L, R) > D(p_.max_outer_angle_deg)) {
+    out.reason = "plates not level";
+    return false;
+  }
+  if (L.rms > D(p_.max_line_rms_px) || R.rms > D(p_.max_line_rms_px)) {
+    out.reason = "residual too large";
+    return false;
+  }
+  const GrayView& g = img_;
+  const int a0 = iround_d(P.u[ia]), b0 = iround_d(P.u[ib]);
+  const double bg = 0.5 * (local_bg(g, L, a0 - 30, a0 - 10) + local_bg(g, R, b0 + 10, b0 + 30));
+  const double ref = std::min(line_peak(g, L, a0 - 30, a0 - 10), line_peak(g, R, b0 + 10, b0 + 30)) - bg;
+  if (ref < 20) {
+    out.reason = "gap edge not seen";
+    return false;
+  }
+  // The walls: ridges in the rows just below the top surface, each near one plate's end.
+  // The rows are taken down from the top while they keep the first row's pattern (the same
+  // walls, each moving less than kWallStepPx per row): a shallow gap's bottom (or the far
+  // wall's foot) merges with the walls' lower rows, which then end the run. At least
+  // kMinWallRows consistent rows are needed; a wall that comes and goes within them is not
+  // a gap's wall (spatter, a reflection).
+  constexpr int kWallRows = 8, kMinWallRows = 4;
+  constexpr double kWallStepPx = 1.5;
+  double wu[2][kWallRows], wv[2][kWallRows];
+  int wn[2] = {0, 0};
+  const double vt = 0.5 * (L.v(uc) + R.v(uc));
+  bool seen[2] = {false, false};
+  for (int r = 0; r < kWallRows; ++r) {
+    const int v = iceil_d(vt + kWallRowMargin) + r;
+    double c[4];
+    const int nr = row_ridges(g, v, a0 - 6, b0 + 6, bg, 0.5 * ref, 16, c, 4);
+    bool consistent = nr >= 0 && nr <= 2;
+    double cu[2] = {0, 0};
+    bool got[2] = {false, false};
+    for (int k = 0; consistent && k < nr; ++k) {
+      const int side = std::abs(c[k] - P.u[ia]) <= std::abs(c[k] - P.u[ib]) ? 0 : 1;
+      if (got[side]) consistent = false;
+      got[side] = true;
+      cu[side] = c[k];
+    }
+    for (int side = 0; consistent && side < 2; ++side) {
+      if (r == 0) seen[side] = got[side];
+      if (got[side] != seen[side]) consistent = false;
+      if (got[side] && r > 0 && std::abs(cu[side] - wu[side][wn[side] - 1]) > kWallStepPx) consistent = false;
+    }
+    if (!consistent) {
+      if (r >= kMinWallRows) break;
+      out.reason = "gap not clean";
+      return false;
+    }
+    for (int side = 0; side < 2; ++side) {
+      if (!got[side]) continue;
+      wu[side][wn[side]] = cu[side];
+      wv[side][wn[side]] = v;
+      ++wn[side];
+    }
+  }
+  if (wn[0] == 0 && wn[1] == 0) {
+    out.reason = "no wall in the gap";  // a hole in the stripe, not the gap
+    return false;
+  }
+  Vec2 el, er;
+  // The walls first: a plate end next to a wall is measured clear of that wall's blur.
+  const int order[2] = {wn[0] > 0 ? 0 : 1, wn[0] > 0 ? 1 : 0};
+  for (const int side : order) {
+    const Line& plate = side == 0 ? L : R;
+    Vec2& e = side == 0 ? el : er;
+    if (wn[side] > 0) {
+      // The wall seen: through its rows' centres along the plates' normal, up to the plate.
+      Vec2 mid;
+      double s_meas = 0;
+      fit_u_of_v(wu[side], wv[side], wn[side], mid, s_meas);
+      if (!face_foot(plate.uc, plate.a, plate.b, mid, e) || std::abs(mid.y() - e.y()) < 1) {
+        out.reason = "gap edge not seen";
+        return false;
+      }
+      const double s_mod = (mid.x() - e.x()) / (mid.y() - e.y());
+      if (std::abs(s_meas - s_mod) > 0.25) {
+        out.reason = "gap edge not seen";  // not a wall along the plates' normal
+        return false;
+      }
+    } else {
+      // The wall faces away: the plate's stripe ends at the edge.
+      double eu = 0, sig = 0;
+      const int dir = side == 0 ? -1 : 1;
+      const Vec2& other = side == 0 ? er : el;
+      const double limit = wn[1 - side] > 0 ? other.x() + dir * kWallClearPx : -dir * 1e9;
+      if (!cap_end(g, plate, side == 0 ? P.u[ia] : P.u[ib], dir, bg, limit, eu, sig)) {
+        out.reason = "gap edge not seen";
+        return false;
+      }
+      e = Vec2(eu, plate.v(eu));
+    }
+    if (e.x() < P.u[ia] - 4 || e.x() > P.u[ib] + 4) {
+      out.reason = "gap edge not seen";
+      return false;
+    }
+  }
+  const double width = er.x() - el.x();
+  const double expect = D(p_.butt_gap_px), etol = D(p_.butt_gap_tolerance_px);
+  if (width < min_gap - 1 || width > max_gap + 1 || (expect > 0 && std::abs(width - expect) > etol)) {
+    out.reason = width > max_gap ? "gap too wide" : "no gap found";
+    return false;
+  }
+  const double near_px = D(p_.edge_zone_px);
+  if (coverage(P, el.x() - near_px, el.x()) < 0.6 || coverage(P, er.x(), er.x() + near_px) < 0.6) {
+    out.reason = "gap edge not seen";
+    return false;
+  }
+  Vec2 p0;
+  if (!midpoint(el, er, p0)) {
+    out.reason = "outside the sensor's view";
+    return false;
+  }
+  auto explained_at = [&](int i) {
+    if (i > ia && i < ib) return true;
+    if (P.u[i] > el.x() - cb && P.u[i] < er.x() + cb && T.dist(P.u[i], P.v[i]) <= tol_top) return true;
+    const Line& l = P.u[i] <= p0.x() ? L : R;
+    return l.dist(P.u[i], P.v[i]) <= explain_tol(std::max({0.0, el.x() - P.u[i], P.u[i] - er.x()}));
+  };
+  return butt_result(P, L, R, el, er, p0, width, W, min_pts, p_, explained_at,
+                     wn[0] > 0 && wn[1] > 0 ? 1.0 : 0.9, out);
 }
 
 }  // namespace seamtrack::extract

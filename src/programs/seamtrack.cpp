@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_triangulate(app));
   add(seamtrack::cli::add_render(app));
   add(seamtrack::cli::add_extract(app));
+  add(seamtrack::cli::add_sim(app));
+  add(seamtrack::cli::add_calib(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

@@ -113,6 +113,9 @@ TEST(NoAlloc, SimulatedCameraAndExtractionInSteadyState) {
       allocs = armed.count();
     }
     EXPECT_EQ(allocs, 0) << config::to_string(joint) << ": heap allocations in 60 steady-state frames";
-    EXPECT_GT(valid, 40) << config::to_string(joint);
+    // Enough valid frames that the accepting path ran in steady state too (accuracy is tested
+    // elsewhere). Under this glare (0.5) the butt extractor refuses about 4 frames in 10 at
+    // the seam start (docs/extraction.md, known limits); none of them wrongly.
+    EXPECT_GE(valid, 30) << config::to_string(joint);
   }
 }

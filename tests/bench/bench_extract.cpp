@@ -16,6 +16,9 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#if SEAMTRACK_HAVE_KCF
+#include <opencv2/tracking.hpp>
+#endif
 
 #include <string>
 #include <vector>
@@ -101,6 +104,35 @@ void baseline_run(benchmark::State& state, bool large) {
   state.counters["columns"] = b.columns;
 }
 
+#if SEAMTRACK_HAVE_KCF
+// OpenCV contrib's KCF tracker (MULTI §3.1.1 tracks the joint's ROI with it) updating a
+// 256x128 box around the groove, one thread: the cost of the ROI tracking alone, to set
+// against BM_Extract (which tracks the stripe itself and finds the joint in the same time).
+void kcf_run(benchmark::State& state, bool large) {
+  const bench::Frame& f = bench::frame(large);
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const cv::Mat gray(f.height, f.width, CV_8UC1, const_cast<std::uint8_t*>(f.img.data()),
+                     static_cast<std::size_t>(f.img.stride));
+  cv::Mat bgr;
+  cv::cvtColor(gray, bgr, cv::COLOR_GRAY2BGR);
+  extract::Extractor x(extract::Joint::v_groove, f.width, f.height, {}, f.sensor);
+  const extract::ExtractResult& r = x.process(f.view());
+  const cv::Point c = r.valid ? cv::Point(static_cast<int>(r.seam_px.x()), static_cast<int>(r.seam_px.y()))
+                              : cv::Point(f.width / 2, f.height / 2);
+  cv::Rect box(c.x - 128, c.y - 64, 256, 128);
+  cv::Ptr<cv::TrackerKCF> kcf = cv::TrackerKCF::create();
+  kcf->init(bgr, box);
+  bool ok = true;
+  for (auto _ : state) {
+    ok = kcf->update(bgr, box);
+    benchmark::DoNotOptimize(box);
+  }
+  cv::setNumThreads(threads);
+  state.counters["found"] = ok ? 1 : 0;
+}
+#endif
+
 const bool registered = [] {
   for (bool large : {false, true}) {
     const std::string size = large ? "/2592x2048" : "/1536x1024";
@@ -110,6 +142,10 @@ const bool registered = [] {
         ->Unit(benchmark::kMillisecond);
     benchmark::RegisterBenchmark(("BM_BaselineOpenCV" + size).c_str(), [large](benchmark::State& s) { baseline_run(s, large); })
         ->Unit(benchmark::kMillisecond);
+#if SEAMTRACK_HAVE_KCF
+    benchmark::RegisterBenchmark(("BM_KcfRoiUpdate" + size).c_str(), [large](benchmark::State& s) { kcf_run(s, large); })
+        ->Unit(benchmark::kMillisecond);
+#endif
   }
   return true;
 }();

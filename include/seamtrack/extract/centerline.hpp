@@ -79,6 +79,12 @@ struct CenterLine {
   int u_min = 0, u_max = -1;       // first and last column with state ok
   int roi_v0 = 0, roi_v1 = 0;      // rows searched this frame (the ROI band's extent)
   bool from_prior = false;         // searched around the previous line (tracking) or cold
+  /// The frame this line was found in (not owned; set by CenterLineExtractor::extract, empty
+  /// after clear() and for lines built otherwise). Valid only while that frame's pixels are:
+  /// the feature extractor reads it in the same frame for sub-pixel corner measurements
+  /// (lap, butt: a face or wall seen across the columns, a segment's blurred end) that the
+  /// per-column centres cannot give. Never dereferenced once the frame is gone.
+  GrayView image;
   bool ok(int u) const { return state[static_cast<std::size_t>(u)] == ColumnState::ok; }
 };
 

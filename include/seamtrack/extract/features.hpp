@@ -159,6 +159,7 @@ class FeatureExtractor {
   bool lap(int n, JointFeatures& out);
   bool butt(int n, JointFeatures& out);
 
+  bool butt_image(int n, JointFeatures& out);
   bool face_foot(double plate_uc, double plate_a, double plate_b, const Vec2& q, Vec2& out) const;
   bool midpoint(const Vec2& a, const Vec2& b, Vec2& out) const;
   Vec3 metric_dir(double uc, double a, double b, double u) const;
@@ -166,6 +167,8 @@ class FeatureExtractor {
   Joint joint_;
   FeatureParams p_;
   const SensorModel* sensor_ = nullptr;
+  GrayView img_{};  // the centre line's frame during extract() (empty: centre line only)
+  const CenterLine* line_ = nullptr;  // the centre line during extract() (its peaks)
   int max_width_ = 0;
   // Scratch, allocated at construction (max_width entries); extract() never allocates.
   std::vector<double> su_, sv_;     // the points (u, v) in column order

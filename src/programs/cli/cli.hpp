@@ -17,5 +17,7 @@ Run add_check_config(CLI::App& app);
 Run add_triangulate(CLI::App& app);
 Run add_render(CLI::App& app);
 Run add_extract(CLI::App& app);
+Run add_sim(CLI::App& app);
+Run add_calib(CLI::App& app);
 
 }  // namespace seamtrack::cli

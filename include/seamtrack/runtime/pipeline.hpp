@@ -1,0 +1,349 @@
+#pragma once
+// The tracking pipeline (docs/pipeline.md): four threads connected by fixed-capacity SPSC
+// queues, all allocated in the constructor.
+//
+//   [capture] --FramePool handles--> [extraction] --SeamMsg--> [planner] --PathMsg--> [motion]
+//     camera HAL                     stripe, features,          Pauta, down-sampling,    PBVS law at the
+//     grab into pooled frames        pixel -> camera -> base    tangent, posture,        control rate,
+//                                    with PoseHistory::pose_at  tracking targets         limits -> robot HAL
+//                                    (frame timestamp)                                   robot state ->
+//                                                                                        LatestSlot, PoseHistory
+//
+// The clock is injected (hal::WallClock in the daemon, LockstepClock in `seamtrack sim` and
+// the tests); so is the way a thread joins the clock (ThreadBinder: nothing for the wall
+// clock, a lockstep participant for the lockstep clock). There is no simulation branch.
+//
+// Steady state: no allocation, no lock, no exception, no blocking call other than the
+// clock's sleep_until() and the camera's grab(); stages poll their input queues on their
+// own period. Every command sent is finite and within the configured limits.
+//
+// The stages are plain classes (ExtractionStage, PlannerStage, MotionStage) so that tests
+// and benchmarks can drive them without threads.
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/lookahead.hpp"
+#include "seamtrack/core/pauta.hpp"
+#include "seamtrack/core/posture.hpp"
+#include "seamtrack/core/trajectory.hpp"
+#include "seamtrack/core/velocity_law.hpp"
+#include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/hal/camera.hpp"
+#include "seamtrack/hal/clock.hpp"
+#include "seamtrack/hal/robot.hpp"
+#include "seamtrack/runtime/frame_pool.hpp"
+#include "seamtrack/runtime/latest_slot.hpp"
+#include "seamtrack/runtime/pose_history.hpp"
+#include "seamtrack/runtime/spsc_queue.hpp"
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+namespace seamtrack::runtime {
+
+// ---------------------------------------------------------------------------------------
+// Configuration
+
+struct PipelineConfig {
+  // From the cell config (from_cell()).
+  config::CellConfig cell;
+  extract::Joint joint = extract::Joint::v_groove;
+  extract::ExtractorParams extractor;  // the extractor's defaults; line.method from tracking.extraction
+  PautaConfig pauta;
+  PathBuilderConfig path;
+  VelocityLawConfig law;
+  double frame_timeout_s = 0.2;
+  std::size_t frame_buffers = 8;
+  // Pipeline settings (code defaults; docs/pipeline.md).
+  double extraction_poll_s = 0.002;  // extraction and planner poll their input this often
+  double planner_poll_s = 0.002;
+  std::size_t seam_queue = 64;        // extraction -> planner
+  std::size_t path_queue = 256;       // planner -> motion
+  std::size_t telemetry_queue = 1024; // motion -> an observer (drops are counted, not fatal)
+  std::size_t pose_history = 64;      // robot states kept for pose_at (0.5 s at 125 Hz)
+  double pose_extrapolation_s = 0.03; // pose_at may extrapolate this far past the newest state
+  std::size_t lookahead_capacity = 1024;
+  int start_points = 0;               // path points buffered before the approach (0: 2m + 1)
+  double approach_max_mm = 150;       // creep at most this far without a path: fault no_seam
+  int end_invalid_frames = 8;         // the seam has ended after this many invalid frames ...
+  double end_gap_mm = 4;              // ... spanning at least this much travel since the last valid one,
+  double end_stripe_ratio = 0.5;      // ... each with a stripe shorter than this share of the usual
+                                      // (the plates end: the stripe shortens and vanishes)
+  double dry_fault_s = 0.5;           // at a standstill on a dry / stale path this long before the end: fault
+  std::size_t latency_samples = 1 << 16;  // frame -> command samples kept (preallocated)
+
+  /// Everything from the cell config: joint, extraction method, tracking (Pauta, path,
+  /// torch angles), the velocity law (tracking and robot limits), camera buffers/timeout.
+  /// max_path_age_s is set to cover the planner's latency (docs/pipeline.md).
+  static PipelineConfig from_cell(const config::CellConfig& cell);
+};
+
+// ---------------------------------------------------------------------------------------
+// Messages between the stages (trivially copyable, fixed size)
+
+/// extraction -> planner: one per frame, valid or not.
+struct SeamMsg {
+  SeamMsg() = default;
+  SeamMsg(const SeamMsg&) noexcept = default;  // Eigen members: copying cannot throw
+  SeamMsg& operator=(const SeamMsg&) noexcept = default;
+  std::uint64_t sequence = 0;  // the camera's frame counter
+  double t_s = 0;              // frame time stamp
+  bool valid = false;          // a seam point in the base frame
+  bool has_pose = false;       // the robot pose at t_s was known
+  SeamPoint point;             // base frame (valid only)
+  Vec3 camera_mm = Vec3::Zero();  // camera origin at t_s (has_pose)
+  double stripe_length_px = 0;    // total length of the stripe's segments (valid or not)
+  std::int64_t proc_ns = 0;    // CPU-side processing time of this frame so far (steady_clock)
+};
+
+/// planner -> motion.
+struct PathMsg {
+  enum Kind : std::uint8_t { kPoint, kEnd };
+  PathMsg() = default;
+  PathMsg(const PathMsg&) noexcept = default;  // Eigen members: copying cannot throw
+  PathMsg& operator=(const PathMsg&) noexcept = default;
+  Kind kind = kPoint;
+  PathPoint point;
+  std::int64_t proc_ns = 0;    // extraction + planner time of the frame that released it
+};
+
+enum class PipelineState : std::uint8_t {
+  idle,       // not started
+  approach,   // moving onto the seam: creeping until the buffer holds enough points, then to the first target
+  tracking,   // the first target was reached: following the seam
+  finishing,  // the seam's end was seen: running the buffer out
+  finished,   // stopped at the last target
+  fault,      // stopped; see PipelineFault
+};
+const char* to_string(PipelineState s);  // "IDLE", "APPROACH", "TRACKING", "FINISHING", "FINISHED", "FAULT"
+
+enum class PipelineFault : std::uint8_t {
+  none,
+  camera_disconnected,
+  robot_link_lost,
+  no_seam_found,     // approach_max_mm crept without a usable path
+  seam_lost,         // stopped on a dry or stale path before the seam's end
+  rt_setup_failed,   // realtime.policy enforce and a thread's set-up was refused
+};
+const char* to_string(PipelineFault f);  // snake_case names as above
+
+/// motion -> observer, one per control cycle.
+struct CycleSample {
+  CycleSample() = default;
+  CycleSample(const CycleSample&) noexcept = default;  // Eigen members: copying cannot throw
+  CycleSample& operator=(const CycleSample&) noexcept = default;
+  double t_s = 0;
+  PipelineState state = PipelineState::idle;
+  MotionStatus status = MotionStatus::buffer_dry;
+  std::uint8_t limits = 0;
+  bool have_state = false;
+  Transform tool = Transform::Identity();  // measured tool pose used this cycle
+  Twist command;                           // as sent
+  int popped = 0;
+  int pushed = 0;                          // path points added to the buffer this cycle
+  bool have_target = false;
+  Transform target = Transform::Identity();  // the current (front) target
+  Vec3 newest_target_mm = Vec3::Zero();      // the newest target in the buffer (pushed > 0)
+  std::size_t buffer_size = 0;
+  double lookahead_mm = 0;
+};
+
+// ---------------------------------------------------------------------------------------
+// Stages (no threads; each is driven by its thread, or by a test / benchmark)
+
+class ExtractionStage {
+ public:
+  /// width x height: the camera's frames (its ROI); roi_x/roi_y shift the intrinsics.
+  ExtractionStage(const PipelineConfig& cfg, int width, int height);
+  /// One frame -> one message (seam point in the base frame with the pose at the frame time).
+  SeamMsg process(const Frame& frame, PoseHistory& poses) noexcept;
+  const extract::ExtractResult& last() const noexcept { return *last_; }
+
+ private:
+  SensorModel sensor_;
+  extract::Extractor extractor_;
+  double max_extrapolation_s_;
+  const extract::ExtractResult* last_ = nullptr;
+};
+
+class PlannerStage {
+ public:
+  explicit PlannerStage(const PipelineConfig& cfg);
+  /// One message in; path points (and at the seam's end an end marker) out. Returns the
+  /// number of messages pushed (a full queue drops and counts).
+  int process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
+  /// End of the seam now (the points ran out): flush Pauta and the path builder, send end.
+  int finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
+  bool ended() const noexcept { return ended_; }
+  const PautaStats& pauta_stats() const noexcept { return pauta_.stats(); }
+  const PathBuilderStats& path_stats() const noexcept { return builder_.stats(); }
+
+ private:
+  int drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
+  PautaFilter pauta_;
+  PathBuilder builder_;
+  int end_invalid_frames_;
+  double end_gap_mm_, end_stripe_ratio_;
+  bool have_valid_ = false, ended_ = false;
+  int invalid_run_ = 0;        // invalid frames in a row with a short stripe
+  double stripe_px_ = 0;       // running mean of the stripe length of valid frames
+  Vec3 last_valid_camera_ = Vec3::Zero();
+};
+
+class MotionStage {
+ public:
+  explicit MotionStage(const PipelineConfig& cfg);
+  /// One control cycle at now_s: takes the queued path points, steps the state machine and
+  /// the velocity law, and returns the command to send (finite, within the limits).
+  /// state: the newest robot state (nullptr when there is none yet). Fills `sample`.
+  /// proc_ns_out: the processing time carried by the newest path point taken this cycle
+  /// (-1 when none was taken).
+  Twist cycle(double now_s, const hal::RobotState* state, SpscQueue<PathMsg>& in, CycleSample& sample,
+              std::int64_t& proc_ns_out) noexcept;
+  PipelineState state() const noexcept { return state_; }
+  PipelineFault fault() const noexcept { return fault_; }
+  /// External faults (camera, robot link, RT set-up): stop (decelerate) and latch.
+  void set_fault(PipelineFault f) noexcept;
+  const LookaheadBuffer& buffer() const noexcept { return buffer_; }
+  std::uint64_t buffer_refused() const noexcept { return buffer_refused_; }
+
+ private:
+  Twist guard(const Twist& want) noexcept;  // finite, speed and acceleration limits
+  Twist brake() noexcept;                   // one cycle of deceleration toward zero
+  VelocityLaw law_;
+  LookaheadBuffer buffer_;
+  double travel_speed_, max_v_, max_w_, dv_, dw_;
+  std::size_t start_points_;
+  double approach_max_mm_, dry_fault_s_, state_timeout_s_, max_path_age_s_;
+  PipelineState state_ = PipelineState::approach;
+  PipelineFault fault_ = PipelineFault::none;
+  bool end_seen_ = false, law_active_ = false, have_start_ = false;
+  Vec3 start_mm_ = Vec3::Zero();
+  double still_since_s_ = -1;
+  Twist last_;
+  std::uint64_t buffer_refused_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------
+// How the pipeline's threads join the clock
+
+/// One thread's membership of the clock: enter() first thing in the thread, leaving in the
+/// destructor (in the thread).
+class ThreadBinding {
+ public:
+  virtual ~ThreadBinding() = default;
+  virtual void enter() = 0;
+};
+
+class ThreadBinder {
+ public:
+  virtual ~ThreadBinder() = default;
+  /// Called by the spawning thread, in stage order, before the thread is started.
+  virtual std::unique_ptr<ThreadBinding> reserve(std::string_view name) = 0;
+};
+
+/// For hal::WallClock: threads need not join anything.
+class FreeThreads final : public ThreadBinder {
+ public:
+  std::unique_ptr<ThreadBinding> reserve(std::string_view name) override;
+};
+
+class LockstepClock;
+/// For LockstepClock: every thread is a participant (reserved in stage order).
+class LockstepThreads final : public ThreadBinder {
+ public:
+  explicit LockstepThreads(LockstepClock& clock) : clock_(clock) {}
+  std::unique_ptr<ThreadBinding> reserve(std::string_view name) override;
+
+ private:
+  LockstepClock& clock_;
+};
+
+// ---------------------------------------------------------------------------------------
+// The pipeline
+
+struct PipelineMetrics {
+  std::uint64_t frames = 0;          // frames grabbed
+  std::uint64_t frames_valid = 0;    // frames with a seam point in the base frame
+  std::uint64_t frames_no_pose = 0;  // valid extraction, but no robot pose at the frame time
+  std::uint64_t grab_timeouts = 0, grab_errors = 0;
+  std::uint64_t pool_exhausted = 0;  // frames grabbed into the spare buffer and dropped
+  std::uint64_t seam_queue_drops = 0, path_queue_drops = 0, telemetry_drops = 0;
+  std::uint64_t buffer_refused = 0;  // path points the look-ahead buffer refused
+  std::uint64_t outliers_rejected = 0, seam_points_accepted = 0;
+  std::uint64_t path_points = 0;
+  std::uint64_t commands = 0, command_errors = 0;  // send_twist not ok
+  std::uint64_t control_overruns = 0, control_skipped = 0;
+  double control_max_late_s = 0;
+  std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
+};
+
+class Pipeline {
+ public:
+  /// Start-up: allocates everything. Throws std::invalid_argument on a bad configuration.
+  Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot);
+  ~Pipeline();
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Starts the four threads (binder.reserve() in order capture, extraction, planner,
+  /// motion). The camera must be open and started, the robot connected.
+  void start(ThreadBinder& binder);
+  /// Asks every thread to stop (they notice on their next wake-up), and joins them.
+  void stop();
+
+  PipelineState state() const noexcept { return state_.load(std::memory_order_acquire); }
+  PipelineFault fault() const noexcept { return fault_.load(std::memory_order_acquire); }
+  bool done() const noexcept {
+    const PipelineState s = state();
+    return s == PipelineState::finished || s == PipelineState::fault;
+  }
+  /// The latest robot state the motion thread saw (any thread).
+  const LatestSlot<hal::RobotState>& robot_state() const noexcept { return robot_slot_; }
+  /// One sample per control cycle for an observer (single consumer).
+  SpscQueue<CycleSample>& telemetry() noexcept { return telemetry_; }
+  /// Counters; complete after stop(), approximate while running.
+  PipelineMetrics metrics() const;
+  /// Frame -> command processing times (ns), after stop().
+  std::vector<std::int64_t> latency_samples_ns() const;
+
+ private:
+  void capture_main(std::unique_ptr<ThreadBinding> b);
+  void extraction_main(std::unique_ptr<ThreadBinding> b);
+  void planner_main(std::unique_ptr<ThreadBinding> b);
+  void motion_main(std::unique_ptr<ThreadBinding> b);
+  bool setup_rt(const char* name, const config::ThreadConfig& t);
+  void external_fault(PipelineFault f) noexcept;
+
+  PipelineConfig cfg_;
+  hal::Clock& clock_;
+  hal::Camera& camera_;
+  hal::Robot& robot_;
+  FramePool pool_;
+  hal::Image8 spare_;  // grabbed into when the pool is exhausted (the frame is dropped)
+  SpscQueue<SeamMsg> seam_q_;
+  SpscQueue<PathMsg> path_q_;
+  SpscQueue<CycleSample> telemetry_;
+  LatestSlot<hal::RobotState> robot_slot_;
+  PoseHistory poses_;
+  ExtractionStage extraction_;
+  PlannerStage planner_;
+  MotionStage motion_;
+  std::vector<std::int64_t> latency_ns_;  // motion thread only; reserved at start-up
+  std::atomic<bool> stop_{false};
+  std::atomic<PipelineState> state_{PipelineState::idle};
+  std::atomic<PipelineFault> fault_{PipelineFault::none};
+  std::atomic<PipelineFault> external_fault_{PipelineFault::none};
+  // Counters (each written by one thread).
+  std::atomic<std::uint64_t> frames_{0}, frames_valid_{0}, frames_no_pose_{0}, grab_timeouts_{0}, grab_errors_{0},
+      pool_exhausted_{0}, outliers_{0}, accepted_{0}, path_points_{0}, commands_{0}, command_errors_{0},
+      overruns_{0}, skipped_{0}, buffer_refused_{0};
+  std::atomic<double> max_late_s_{0};
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace seamtrack::runtime

@@ -1,0 +1,606 @@
+#include "seamtrack/runtime/pipeline.hpp"
+
+#include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/runtime/lockstep_clock.hpp"
+#include "seamtrack/runtime/periodic.hpp"
+#include "seamtrack/runtime/rt_thread.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <stdexcept>
+
+namespace seamtrack::runtime {
+namespace {
+
+std::int64_t steady_ns() noexcept {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+bool finite(const Twist& t) noexcept { return t.linear_mm_s.allFinite() && t.angular_rad_s.allFinite(); }
+
+Vec3 clamp_norm(const Vec3& v, double max) noexcept {
+  const double n = v.norm();
+  return n > max ? Vec3(v * (max / n)) : v;
+}
+
+}  // namespace
+
+const char* to_string(PipelineState s) {
+  switch (s) {
+    case PipelineState::idle: return "IDLE";
+    case PipelineState::approach: return "APPROACH";
+    case PipelineState::tracking: return "TRACKING";
+    case PipelineState::finishing: return "FINISHING";
+    case PipelineState::finished: return "FINISHED";
+    case PipelineState::fault: return "FAULT";
+  }
+  return "?";
+}
+
+const char* to_string(PipelineFault f) {
+  switch (f) {
+    case PipelineFault::none: return "none";
+    case PipelineFault::camera_disconnected: return "camera_disconnected";
+    case PipelineFault::robot_link_lost: return "robot_link_lost";
+    case PipelineFault::no_seam_found: return "no_seam_found";
+    case PipelineFault::seam_lost: return "seam_lost";
+    case PipelineFault::rt_setup_failed: return "rt_setup_failed";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------------------
+
+static SensorModel roi_sensor(const config::CellConfig& cell) {
+  Intrinsics in = cell.calibration.intrinsics;
+  in.cx_px -= cell.camera.roi.x_px;
+  in.cy_px -= cell.camera.roi.y_px;
+  return SensorModel(CameraModel(in, cell.calibration.distortion), cell.calibration.laser_plane,
+                     cell.calibration.tool_T_camera);
+}
+
+static extract::ExtractorParams extractor_params(const config::CellConfig& cell) {
+  extract::ExtractorParams p;
+  p.line.method = cell.tracking.extraction == config::ExtractionMethod::steger ? extract::CenterMethod::steger
+                                                                               : extract::CenterMethod::barycentre;
+  // The laser plane stands look_ahead_mm ahead of the torch: on a curving seam it cuts the
+  // groove obliquely and the two bevels' angles in the plane differ by several degrees
+  // (measured: up to ~6 deg on config/scenarios/v-groove-spatial.yaml with the torch on its
+  // true target). The extractor's default (3 deg, for a sensor square to the seam) would
+  // refuse those frames; 8 deg still refuses a false groove (docs/pipeline.md).
+  p.features.max_bevel_asymmetry_deg = std::max(p.features.max_bevel_asymmetry_deg, 8.0f);
+  return p;
+}
+
+PipelineConfig PipelineConfig::from_cell(const config::CellConfig& cell) {
+  PipelineConfig c;
+  c.cell = cell;
+  c.joint = to_extract_joint(cell.joint.type);
+  c.extractor = extractor_params(cell);
+  const config::TrackingConfig& t = cell.tracking;
+  c.pauta.window = t.pauta_window;
+  c.pauta.k_sigma = t.pauta_k_sigma;
+  c.path.downsample_mm = t.downsample_distance_mm;
+  c.path.fit_neighbours = t.fit_neighbours;
+  c.path.torch = TorchAngles{t.travel_angle_rad, t.work_angle_rad, t.pitch_mm};
+  c.law.travel_speed_mm_s = t.travel_speed_mm_s;
+  c.law.control_rate_hz = t.control_rate_hz;
+  c.law.max_speed_mm_s = cell.robot.max_linear_speed_mm_s;
+  c.law.max_accel_mm_s2 = cell.robot.max_linear_accel_mm_s2;
+  c.law.max_angular_speed_rad_s = cell.robot.max_angular_speed_rad_s;
+  c.law.max_state_age_s = cell.robot.state_timeout_s;
+  // Path staleness is checked by MotionStage itself (off after the seam's end); the law's
+  // own check stays off.
+  c.law.max_path_age_s = 0;
+  c.frame_timeout_s = cell.camera.frame_timeout_s;
+  c.frame_buffers = static_cast<std::size_t>(std::max(2, cell.camera.buffer_count));
+  return c;
+}
+
+/// How old the newest path point may be before the motion stage stops: the planner's
+/// latency (Pauta's half window of frames, the fit's m kept points), the time the planner
+/// needs to see the seam's end (end_invalid_frames spanning end_gap_mm), and half a second.
+static double max_path_age_s(const PipelineConfig& c) {
+  const double fps = c.cell.camera.frame_rate_hz > 0 ? c.cell.camera.frame_rate_hz : 30;
+  const double v = c.law.travel_speed_mm_s > 0 ? c.law.travel_speed_mm_s : 8;
+  return (c.pauta.window / 2 + 2 + c.end_invalid_frames) / fps +
+         ((c.path.fit_neighbours + 2) * c.path.downsample_mm + c.end_gap_mm + 2) / v + 0.5;
+}
+
+// ---------------------------------------------------------------------------------------
+// Extraction
+
+ExtractionStage::ExtractionStage(const PipelineConfig& cfg, int width, int height)
+    : sensor_(roi_sensor(cfg.cell)),
+      extractor_(cfg.joint, width, height, cfg.extractor, sensor_),
+      max_extrapolation_s_(cfg.pose_extrapolation_s) {}
+
+SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcept {
+  const std::int64_t t0 = steady_ns();
+  SeamMsg m;
+  m.sequence = frame.sequence;
+  m.t_s = frame.t_s;
+  const GrayView view{frame.image.data(), frame.image.width, frame.image.height, frame.image.stride};
+  const extract::ExtractResult& r = extractor_.process(view);
+  last_ = &r;
+  m.stripe_length_px = static_cast<double>(r.features.total_length_px);
+  const std::optional<Transform> pose = poses.pose_at(frame.t_s, max_extrapolation_s_);
+  if (pose) {
+    const Transform base_T_cam = *pose * sensor_.tool_T_camera();
+    m.has_pose = true;
+    m.camera_mm = base_T_cam.translation();
+    if (r.valid && r.has_3d && r.seam_cam_mm.allFinite()) {
+      SeamPoint& p = m.point;
+      p.t_s = frame.t_s;
+      p.p_mm = base_T_cam * r.seam_cam_mm;
+      p.camera_mm = m.camera_mm;
+      p.has_camera = true;
+      const bool groove = extractor_.joint() == extract::Joint::v_groove;
+      const Vec2* a = r.features.points.find(groove ? "Te_l" : "p1");
+      const Vec2* b = r.features.points.find(groove ? "Te_r" : "p2");
+      // The sides give the surfaces' directions (MULTI eq. 13). A lap's p1 lies on the upper
+      // sheet: its direction is taken from the sheet's edge, not from the root p0 (the face's
+      // height would tilt the torch toward the upper sheet).
+      const Vec2* a_from = extractor_.joint() == extract::Joint::lap ? r.features.points.find("edge") : nullptr;
+      if (a != nullptr) {
+        const Triangulated t = sensor_.pixel_to_camera(*a);
+        const Triangulated o = a_from != nullptr ? sensor_.pixel_to_camera(*a_from) : Triangulated{};
+        if (t.ok() && a_from == nullptr) p.side_l = base_T_cam * t.p - p.p_mm;
+        if (t.ok() && a_from != nullptr && o.ok()) p.side_l = base_T_cam.linear() * (t.p - o.p);
+      }
+      if (b != nullptr) {
+        const Triangulated t = sensor_.pixel_to_camera(*b);
+        if (t.ok()) p.side_r = base_T_cam * t.p - p.p_mm;
+      }
+      m.valid = true;
+    }
+  }
+  m.proc_ns = steady_ns() - t0;
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------
+// Planner
+
+PlannerStage::PlannerStage(const PipelineConfig& cfg)
+    : pauta_(cfg.pauta),
+      builder_(cfg.path),
+      end_invalid_frames_(cfg.end_invalid_frames),
+      end_gap_mm_(cfg.end_gap_mm),
+      end_stripe_ratio_(cfg.end_stripe_ratio) {}
+
+int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
+  int n = 0;
+  SeamPoint f;
+  while (pauta_.pop(f)) builder_.push(f);
+  PathPoint p;
+  while (builder_.pop(p)) {
+    PathMsg msg;
+    msg.kind = PathMsg::kPoint;
+    msg.point = p;
+    msg.proc_ns = proc_ns;
+    if (out.try_push(msg)) ++n;
+  }
+  return n;
+}
+
+int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
+  if (ended_) return 0;
+  const std::int64_t t0 = steady_ns();
+  if (m.valid) {
+    // The usual stripe length: the longest recent one (slowly forgetting), so that a stripe
+    // that shortens toward the plates' end is measured against the full one.
+    stripe_px_ = std::max(0.998 * stripe_px_, m.stripe_length_px);
+    have_valid_ = true;
+    invalid_run_ = 0;
+    last_valid_camera_ = m.camera_mm;
+    pauta_.push(m.point);
+    return drain(out, proc_ns + (steady_ns() - t0));
+  }
+  if (!have_valid_) return 0;
+  // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
+  // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)
+  // is not the end: the path then goes stale and the motion stage stops (seam_lost).
+  if (!(m.stripe_length_px < end_stripe_ratio_ * stripe_px_)) {
+    invalid_run_ = 0;
+    return 0;
+  }
+  ++invalid_run_;
+  if (invalid_run_ >= end_invalid_frames_ && m.has_pose && (m.camera_mm - last_valid_camera_).norm() >= end_gap_mm_) {
+    return finish(out, proc_ns + (steady_ns() - t0));
+  }
+  return 0;
+}
+
+int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
+  if (ended_) return 0;
+  const std::int64_t t0 = steady_ns();
+  ended_ = true;
+  pauta_.flush();
+  int n = drain(out, proc_ns);
+  builder_.flush();
+  n += drain(out, proc_ns + (steady_ns() - t0));
+  PathMsg end;
+  end.kind = PathMsg::kEnd;
+  end.proc_ns = proc_ns + (steady_ns() - t0);
+  if (out.try_push(end)) ++n;
+  return n;
+}
+
+// ---------------------------------------------------------------------------------------
+// Motion
+
+MotionStage::MotionStage(const PipelineConfig& cfg)
+    : law_(cfg.law),
+      buffer_(cfg.lookahead_capacity),
+      travel_speed_(cfg.law.travel_speed_mm_s),
+      max_v_(cfg.law.max_speed_mm_s),
+      max_w_(cfg.law.max_angular_speed_rad_s),
+      dv_(cfg.law.max_accel_mm_s2 / cfg.law.control_rate_hz),
+      dw_(cfg.law.max_angular_accel_rad_s2 / cfg.law.control_rate_hz),
+      start_points_(static_cast<std::size_t>(cfg.start_points > 0 ? cfg.start_points
+                                                                  : 2 * cfg.path.fit_neighbours + 1)),
+      approach_max_mm_(cfg.approach_max_mm),
+      dry_fault_s_(cfg.dry_fault_s),
+      state_timeout_s_(cfg.law.max_state_age_s),
+      max_path_age_s_(max_path_age_s(cfg)) {}
+
+Twist MotionStage::guard(const Twist& want_in) noexcept {
+  Twist want = finite(want_in) ? want_in : Twist{};
+  want.linear_mm_s = clamp_norm(want.linear_mm_s, max_v_);
+  want.angular_rad_s = clamp_norm(want.angular_rad_s, max_w_);
+  Twist out;
+  out.linear_mm_s = last_.linear_mm_s + clamp_norm(Vec3(want.linear_mm_s - last_.linear_mm_s), dv_);
+  out.angular_rad_s = last_.angular_rad_s + clamp_norm(Vec3(want.angular_rad_s - last_.angular_rad_s), dw_);
+  // Both ends lie inside the speed balls, so the result does too; rounding aside:
+  out.linear_mm_s = clamp_norm(out.linear_mm_s, max_v_);
+  out.angular_rad_s = clamp_norm(out.angular_rad_s, max_w_);
+  if (!finite(out)) out = Twist{};
+  last_ = out;
+  return out;
+}
+
+Twist MotionStage::brake() noexcept {
+  Twist out;
+  const double v = last_.linear_mm_s.norm(), w = last_.angular_rad_s.norm();
+  out.linear_mm_s = v > dv_ ? Vec3(last_.linear_mm_s * ((v - dv_) / v)) : Vec3::Zero();
+  out.angular_rad_s = w > dw_ ? Vec3(last_.angular_rad_s * ((w - dw_) / w)) : Vec3::Zero();
+  if (!finite(out)) out = Twist{};
+  last_ = out;
+  return out;
+}
+
+void MotionStage::set_fault(PipelineFault f) noexcept {
+  if (state_ == PipelineState::fault || state_ == PipelineState::finished || f == PipelineFault::none) return;
+  fault_ = f;
+  state_ = PipelineState::fault;
+}
+
+Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<PathMsg>& in, CycleSample& s,
+                         std::int64_t& proc_ns_out) noexcept {
+  proc_ns_out = -1;
+  int pushed = 0;
+  PathMsg m;
+  while (in.try_pop(m)) {
+    proc_ns_out = m.proc_ns;
+    if (m.kind == PathMsg::kEnd) {
+      end_seen_ = true;
+      continue;
+    }
+    if (buffer_.push(m.point) == BufferPush::ok) {
+      ++pushed;
+    } else {
+      ++buffer_refused_;
+    }
+  }
+  s = CycleSample{};
+  s.t_s = now_s;
+  s.pushed = pushed;
+  s.status = MotionStatus::buffer_dry;
+
+  Twist out;
+  if (st != nullptr && st->link != hal::RobotLink::connected) set_fault(PipelineFault::robot_link_lost);
+  if (state_ == PipelineState::fault || state_ == PipelineState::finished || st == nullptr) {
+    out = brake();
+  } else {
+    const Transform& tool = st->base_T_tool;
+    s.have_state = true;
+    s.tool = tool;
+    if (!have_start_) {
+      start_mm_ = tool.translation();
+      have_start_ = true;
+    }
+    if (state_ == PipelineState::approach && !law_active_) {
+      if (buffer_.size() >= start_points_ || (end_seen_ && !buffer_.empty())) {
+        law_active_ = true;
+        law_.reset();
+      } else if ((tool.translation() - start_mm_).norm() > approach_max_mm_) {
+        set_fault(PipelineFault::no_seam_found);
+        out = brake();
+      } else if (!(now_s - st->t_s <= state_timeout_s_)) {
+        s.status = MotionStatus::stale_state;
+        out = brake();
+      } else {
+        // Creep forward along the torch's travel axis while the sensor fills the buffer.
+        Twist want;
+        want.linear_mm_s = travel_speed_ * tool.linear().col(0);
+        s.status = MotionStatus::tracking;
+        out = guard(want);
+      }
+    }
+    if (law_active_ && state_ != PipelineState::fault) {
+      const bool path_stale = !end_seen_ && !buffer_.empty() && !(now_s - buffer_.newest_t_s() <= max_path_age_s_);
+      bool moving_target = false;
+      if (path_stale) {
+        s.status = MotionStatus::stale_path;
+        law_.reset();
+        out = brake();
+      } else {
+        const MotionCommand c = law_.step(tool, st->t_s, now_s, buffer_);
+        s.status = c.status;
+        s.limits = c.limits;
+        s.popped = c.popped;
+        if (state_ == PipelineState::approach && c.popped > 0) state_ = PipelineState::tracking;
+        out = guard(c.twist);
+        moving_target = c.status == MotionStatus::tracking;
+      }
+      if (end_seen_ && state_ == PipelineState::tracking) state_ = PipelineState::finishing;
+      const bool still = out.linear_mm_s.isZero(0) && out.angular_rad_s.isZero(0);
+      if (moving_target) {
+        still_since_s_ = -1;
+      } else if (still) {
+        if (end_seen_ && buffer_.empty()) {
+          state_ = PipelineState::finished;
+        } else if (still_since_s_ < 0) {
+          still_since_s_ = now_s;
+        } else if (now_s - still_since_s_ >= dry_fault_s_) {
+          set_fault(PipelineFault::seam_lost);
+        }
+      }
+    }
+  }
+  s.state = state_;
+  s.command = out;
+  if (const PathPoint* f = buffer_.front()) {
+    s.have_target = true;
+    s.target = f->target;
+  }
+  if (pushed > 0) {
+    if (const PathPoint* b = buffer_.back()) s.newest_target_mm = b->target.translation();
+  }
+  s.buffer_size = buffer_.size();
+  s.lookahead_mm = s.have_state ? buffer_.lookahead_mm(s.tool.translation()) : 0;
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// Thread binders
+
+namespace {
+class NoBinding final : public ThreadBinding {
+ public:
+  void enter() override {}
+};
+
+class LockstepBinding final : public ThreadBinding {
+ public:
+  explicit LockstepBinding(LockstepClock::Reservation r) : r_(std::move(r)) {}
+  void enter() override { p_.emplace(std::move(r_)); }
+
+ private:
+  LockstepClock::Reservation r_;
+  std::optional<ScopedParticipant> p_;
+};
+}  // namespace
+
+std::unique_ptr<ThreadBinding> FreeThreads::reserve(std::string_view) { return std::make_unique<NoBinding>(); }
+
+std::unique_ptr<ThreadBinding> LockstepThreads::reserve(std::string_view name) {
+  return std::make_unique<LockstepBinding>(clock_.reserve(std::string(name)));
+}
+
+// ---------------------------------------------------------------------------------------
+// Pipeline
+
+Pipeline::Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot)
+    : cfg_(cfg),
+      clock_(clock),
+      camera_(camera),
+      robot_(robot),
+      pool_(cfg.frame_buffers, camera.width(), camera.height()),
+      spare_(camera.width(), camera.height()),
+      seam_q_(cfg.seam_queue),
+      path_q_(cfg.path_queue),
+      telemetry_(cfg.telemetry_queue),
+      poses_(cfg.pose_history),
+      extraction_(cfg, camera.width(), camera.height()),
+      planner_(cfg),
+      motion_(cfg) {
+  if (camera.width() <= 0 || camera.height() <= 0) throw std::invalid_argument("pipeline: the camera is not open");
+  latency_ns_.reserve(cfg.latency_samples);
+}
+
+Pipeline::~Pipeline() { stop(); }
+
+void Pipeline::start(ThreadBinder& binder) {
+  if (!threads_.empty()) return;
+  state_.store(PipelineState::approach, std::memory_order_release);
+  auto b_cap = binder.reserve("capture");
+  auto b_ext = binder.reserve("extraction");
+  auto b_pln = binder.reserve("planner");
+  auto b_mot = binder.reserve("motion");
+  threads_.emplace_back([this, b = std::move(b_cap)]() mutable { capture_main(std::move(b)); });
+  threads_.emplace_back([this, b = std::move(b_ext)]() mutable { extraction_main(std::move(b)); });
+  threads_.emplace_back([this, b = std::move(b_pln)]() mutable { planner_main(std::move(b)); });
+  threads_.emplace_back([this, b = std::move(b_mot)]() mutable { motion_main(std::move(b)); });
+}
+
+void Pipeline::stop() {
+  stop_.store(true, std::memory_order_release);
+  for (std::thread& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+}
+
+bool Pipeline::setup_rt(const char* name, const config::ThreadConfig& t) {
+  const RtSetupResult r = setup_current_thread(name, t, cfg_.cell.realtime);
+  if (r.ok()) return true;
+  if (r.fatal()) {
+    spdlog::error("{}", r.message);
+    external_fault(PipelineFault::rt_setup_failed);
+    return false;
+  }
+  spdlog::warn("{}", r.message);
+  return true;
+}
+
+void Pipeline::external_fault(PipelineFault f) noexcept {
+  PipelineFault expected = PipelineFault::none;
+  external_fault_.compare_exchange_strong(expected, f, std::memory_order_acq_rel);
+}
+
+void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
+  b->enter();
+  setup_rt("st-capture", cfg_.cell.realtime.capture);
+  FramePool::Handle h = 0;
+  bool held = false;
+  while (!stop_.load(std::memory_order_acquire)) {
+    if (!held) held = pool_.acquire(h);
+    hal::Image8& dst = held ? pool_.frame(h).image : spare_;
+    hal::FrameMeta meta;
+    const double now = clock_.now_s();
+    const hal::CameraStatus st = camera_.grab(now + cfg_.frame_timeout_s, dst, meta);
+    if (st == hal::CameraStatus::ok) {
+      frames_.fetch_add(1, std::memory_order_relaxed);
+      if (held) {
+        Frame& f = pool_.frame(h);
+        f.t_s = meta.t_s;
+        f.sequence = meta.sequence;
+        if (pool_.publish(h)) held = false;
+      } else {
+        pool_exhausted_.fetch_add(1, std::memory_order_relaxed);
+      }
+    } else if (st == hal::CameraStatus::timeout) {
+      grab_timeouts_.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      if (st == hal::CameraStatus::disconnected) external_fault(PipelineFault::camera_disconnected);
+      grab_errors_.fetch_add(1, std::memory_order_relaxed);
+      // Never spin: a failing camera is retried on the frame timeout.
+      clock_.sleep_until(now + cfg_.frame_timeout_s);
+    }
+  }
+}
+
+void Pipeline::extraction_main(std::unique_ptr<ThreadBinding> b) {
+  b->enter();
+  setup_rt("st-extract", cfg_.cell.realtime.extraction);
+  PeriodicLoop loop(clock_, cfg_.extraction_poll_s);
+  loop.start();
+  std::uint64_t valid = 0, no_pose = 0;
+  while (!stop_.load(std::memory_order_acquire)) {
+    FramePool::Handle h = 0;
+    while (pool_.next_ready(h)) {
+      const SeamMsg m = extraction_.process(pool_.frame(h), poses_);
+      pool_.release(h);
+      if (m.valid) frames_valid_.store(++valid, std::memory_order_relaxed);
+      if (!m.has_pose && extraction_.last().valid) frames_no_pose_.store(++no_pose, std::memory_order_relaxed);
+      (void)seam_q_.try_push(m);  // full: dropped and counted by the queue
+    }
+    loop.wait_next();
+  }
+}
+
+void Pipeline::planner_main(std::unique_ptr<ThreadBinding> b) {
+  b->enter();
+  setup_rt("st-planner", cfg_.cell.realtime.planner);
+  PeriodicLoop loop(clock_, cfg_.planner_poll_s);
+  loop.start();
+  std::uint64_t points = 0;
+  while (!stop_.load(std::memory_order_acquire)) {
+    SeamMsg m;
+    while (seam_q_.try_pop(m)) {
+      points += static_cast<std::uint64_t>(planner_.process(m, path_q_, m.proc_ns));
+      outliers_.store(planner_.pauta_stats().rejected, std::memory_order_relaxed);
+      accepted_.store(planner_.pauta_stats().accepted, std::memory_order_relaxed);
+      path_points_.store(planner_.path_stats().emitted, std::memory_order_relaxed);
+    }
+    (void)points;
+    loop.wait_next();
+  }
+}
+
+void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
+  b->enter();
+  setup_rt("st-motion", cfg_.cell.realtime.motion);
+  PeriodicLoop loop(clock_, 1.0 / cfg_.law.control_rate_hz);
+  loop.start();
+  hal::RobotState st;
+  bool have = false;
+  std::uint64_t last_seq = 0, commands = 0, errors = 0;
+  while (!stop_.load(std::memory_order_acquire)) {
+    const std::int64_t t0 = steady_ns();
+    const double now = clock_.now_s();
+    hal::RobotState cur;
+    if (robot_.latest_state(cur)) {
+      if (!have || cur.sequence != last_seq) {
+        robot_slot_.write(cur);
+        (void)poses_.push(StampedPose{cur.t_s, cur.base_T_tool});
+        last_seq = cur.sequence;
+      }
+      st = cur;
+      have = true;
+    }
+    const PipelineFault ef = external_fault_.load(std::memory_order_acquire);
+    if (ef != PipelineFault::none) motion_.set_fault(ef);
+    CycleSample sample;
+    std::int64_t proc = -1;
+    const Twist cmd = motion_.cycle(now, have ? &st : nullptr, path_q_, sample, proc);
+    const hal::Twist out{cmd.linear_mm_s, cmd.angular_rad_s};
+    if (robot_.send_twist(out, now) != hal::CommandStatus::ok) command_errors_.store(++errors, std::memory_order_relaxed);
+    commands_.store(++commands, std::memory_order_relaxed);
+    const std::int64_t t1 = steady_ns();
+    if (proc >= 0 && latency_ns_.size() < latency_ns_.capacity()) latency_ns_.push_back(proc + (t1 - t0));
+    buffer_refused_.store(motion_.buffer_refused(), std::memory_order_relaxed);
+    fault_.store(motion_.fault(), std::memory_order_release);
+    state_.store(motion_.state(), std::memory_order_release);
+    (void)telemetry_.try_push(sample);
+    const PeriodicLoop::Tick tick = loop.wait_next();
+    (void)tick;
+    overruns_.store(loop.overruns(), std::memory_order_relaxed);
+    skipped_.store(loop.skipped(), std::memory_order_relaxed);
+    max_late_s_.store(loop.max_late_s(), std::memory_order_relaxed);
+  }
+  (void)robot_.stop(clock_.now_s());
+}
+
+PipelineMetrics Pipeline::metrics() const {
+  PipelineMetrics m;
+  m.frames = frames_.load(std::memory_order_relaxed);
+  m.frames_valid = frames_valid_.load(std::memory_order_relaxed);
+  m.frames_no_pose = frames_no_pose_.load(std::memory_order_relaxed);
+  m.grab_timeouts = grab_timeouts_.load(std::memory_order_relaxed);
+  m.grab_errors = grab_errors_.load(std::memory_order_relaxed);
+  m.pool_exhausted = pool_exhausted_.load(std::memory_order_relaxed);
+  m.seam_queue_drops = seam_q_.dropped();
+  m.path_queue_drops = path_q_.dropped();
+  m.telemetry_drops = telemetry_.dropped();
+  m.buffer_refused = buffer_refused_.load(std::memory_order_relaxed);
+  m.outliers_rejected = outliers_.load(std::memory_order_relaxed);
+  m.seam_points_accepted = accepted_.load(std::memory_order_relaxed);
+  m.path_points = path_points_.load(std::memory_order_relaxed);
+  m.commands = commands_.load(std::memory_order_relaxed);
+  m.command_errors = command_errors_.load(std::memory_order_relaxed);
+  m.control_overruns = overruns_.load(std::memory_order_relaxed);
+  m.control_skipped = skipped_.load(std::memory_order_relaxed);
+  m.control_max_late_s = max_late_s_.load(std::memory_order_relaxed);
+  return m;
+}
+
+std::vector<std::int64_t> Pipeline::latency_samples_ns() const { return latency_ns_; }
+
+}  // namespace seamtrack::runtime

@@ -1,0 +1,323 @@
+#include "seamtrack/runtime/sim_run.hpp"
+
+#include "seamtrack/core/posture.hpp"
+#include "seamtrack/hal/factory.hpp"
+#include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/runtime/lockstep_clock.hpp"
+#include "seamtrack/runtime/periodic.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+namespace seamtrack::runtime {
+namespace {
+
+constexpr double kTruthStepMm = 0.1;
+constexpr double kRadToDeg = 57.29577951308232;
+
+/// The true tracking target curve, sampled densely, with a local nearest-point search.
+class TargetCurve {
+ public:
+  TargetCurve(const sim::SimCell& cell, const TorchAngles& torch) {
+    const double len = cell.workpiece().curve().length();
+    const auto n = static_cast<std::size_t>(std::ceil(len / kTruthStepMm)) + 1;
+    s_.reserve(n);
+    q_.reserve(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double s = std::min(len, static_cast<double>(i) * kTruthStepMm);
+      s_.push_back(s);
+      q_.push_back(tracking_target(cell.tool_pose_on_seam(s), torch));
+    }
+  }
+
+  struct Nearest {
+    std::size_t index = 0;
+    double s_mm = 0, distance_mm = 0;
+    Vec3 point = Vec3::Zero();
+  };
+
+  /// Nearest point of the polyline to p; searches +-window_mm around `hint` (or
+  /// everywhere when hint is npos).
+  Nearest nearest(const Vec3& p, std::size_t hint, double window_mm = 20) const {
+    std::size_t lo = 0, hi = q_.size();
+    if (hint != kNone) {
+      const auto w = static_cast<std::size_t>(window_mm / kTruthStepMm);
+      lo = hint > w ? hint - w : 0;
+      hi = std::min(q_.size(), hint + w + 1);
+    }
+    std::size_t best = lo;
+    double best_d = std::numeric_limits<double>::infinity();
+    for (std::size_t j = lo; j < hi; ++j) {
+      const double d = (q_[j].translation() - p).squaredNorm();
+      if (d < best_d) {
+        best_d = d;
+        best = j;
+      }
+    }
+    Nearest r;
+    r.index = best;
+    r.s_mm = s_[best];
+    r.point = q_[best].translation();
+    r.distance_mm = std::sqrt(best_d);
+    // Refine on the two segments next to the sample.
+    for (int side = -1; side <= 1; side += 2) {
+      if ((side < 0 && best == 0) || (side > 0 && best + 1 >= q_.size())) continue;
+      const std::size_t o = side < 0 ? best - 1 : best + 1;
+      const Vec3 a = q_[best].translation(), b = q_[o].translation();
+      const Vec3 ab = b - a;
+      const double l2 = ab.squaredNorm();
+      if (l2 <= 0) continue;
+      const double u = std::clamp((p - a).dot(ab) / l2, 0.0, 1.0);
+      const Vec3 x = a + u * ab;
+      const double d = (p - x).norm();
+      if (d < r.distance_mm) {
+        r.distance_mm = d;
+        r.point = x;
+        r.s_mm = s_[best] + u * (s_[o] - s_[best]);
+      }
+    }
+    return r;
+  }
+
+  const Transform& at(std::size_t i) const { return q_[i]; }
+  std::size_t size() const { return q_.size(); }
+  static constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+
+ private:
+  std::vector<double> s_;
+  std::vector<Transform> q_;
+};
+
+struct Accum {
+  double sum = 0, sum2 = 0, max = 0;
+  std::uint64_t n = 0;
+  void add(double x) {
+    sum += x;
+    sum2 += x * x;
+    max = std::max(max, x);
+    ++n;
+  }
+  ErrorStats stats() const {
+    ErrorStats e;
+    e.n = n;
+    if (n == 0) return e;
+    e.mean = sum / static_cast<double>(n);
+    e.rmse = std::sqrt(sum2 / static_cast<double>(n));
+    e.max = max;
+    return e;
+  }
+};
+
+double percentile_ms(std::vector<std::int64_t>& v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const double pos = std::ceil(q * static_cast<double>(v.size()));
+  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::max(1.0, pos)) - 1);
+  return static_cast<double>(v[i]) * 1e-6;
+}
+
+}  // namespace
+
+bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, const SimRunOptions& opt,
+             SimReport& rep, std::string& error) {
+  rep = SimReport{};
+  config::CellConfig cell = cell_in;
+  // The scenario's workpiece is what the camera sees: the extractor follows its joint.
+  cell.joint.type = scenario.workpiece.joint;
+
+  LockstepClock clock(0.0);
+  std::unique_ptr<sim::SimCell> simcell = sim::SimCell::create(cell, scenario, clock, error);
+  if (!simcell) return false;
+  hal::Camera& camera = simcell->camera();
+  sim::SimRobot& robot = simcell->robot();
+  if (const hal::StartupStatus s = camera.open(hal::camera_settings(cell.camera)); !s) {
+    error = s.message;
+    return false;
+  }
+  if (const hal::StartupStatus s = robot.connect(); !s) {
+    error = s.message;
+    return false;
+  }
+  if (const hal::StartupStatus s = camera.start(); !s) {
+    error = s.message;
+    return false;
+  }
+
+  PipelineConfig pc = PipelineConfig::from_cell(cell);
+  if (opt.tweak) opt.tweak(pc);
+  const TargetCurve truth(*simcell, pc.path.torch);
+  rep.seam_length_mm = simcell->workpiece().curve().length();
+  for (double s = 0;; s += 1.0) {
+    const double ss = std::min(s, rep.seam_length_mm);
+    rep.seam_mm.push_back(simcell->workpiece().curve().point(ss));
+    rep.target_mm.push_back(tracking_target(simcell->tool_pose_on_seam(ss), pc.path.torch).translation());
+    if (ss >= rep.seam_length_mm) break;
+  }
+  const double dt = 1.0 / pc.law.control_rate_hz;
+  rep.limit_speed_mm_s = pc.law.max_speed_mm_s;
+  rep.limit_angular_rad_s = pc.law.max_angular_speed_rad_s;
+  rep.limit_speed_step_mm_s = pc.law.max_accel_mm_s2 * dt;
+  rep.limit_angular_step_rad_s = pc.law.max_angular_accel_rad_s2 * dt;
+
+  std::unique_ptr<Pipeline> pipeline;
+  try {
+    pipeline = std::make_unique<Pipeline>(pc, clock, camera, robot);
+  } catch (const std::exception& e) {
+    error = std::string("pipeline: ") + e.what();
+    return false;
+  }
+
+  LockstepWatchdog watchdog(clock, std::chrono::duration<double>(opt.watchdog_s));
+  // The gate holds time at 0 until the evaluator is reserved after the pipeline's threads.
+  LockstepClock::Reservation gate = clock.reserve("gate");
+  LockstepThreads binder(clock);
+  pipeline->start(binder);
+  LockstepClock::Reservation eval_r = clock.reserve("evaluator");
+
+  std::atomic<bool> eval_stop{false};
+  // The end of the run is decided by the evaluator (a participant), at a deterministic
+  // point: the first cycle that is done (finished or fault) or past duration_s. What the
+  // report says about the run is taken there, so a run is repeatable.
+  std::atomic<bool> ended{false};
+  double end_t = 0;
+  PipelineState end_state = PipelineState::idle;
+  PipelineFault end_fault = PipelineFault::none;
+  PipelineMetrics end_metrics;
+  Accum err, ang;
+  bool tracking_started = false;
+  double s_first = 0, s_last = 0;
+  std::size_t hint = TargetCurve::kNone, target_hint = TargetCurve::kNone;
+  Twist prev_cmd;
+  bool have_prev = false;
+  SpscQueue<CycleSample>& telemetry = pipeline->telemetry();
+
+  auto evaluate = [&](const CycleSample& c) {
+    if (ended.load(std::memory_order_relaxed)) return;
+    if (c.state == PipelineState::finished || c.state == PipelineState::fault || c.t_s >= scenario.duration_s) {
+      end_t = c.t_s;
+      end_state = c.state;
+      end_fault = pipeline->fault();
+      end_metrics = pipeline->metrics();
+      ended.store(true, std::memory_order_release);
+    }
+    const Twist& cmd = c.command;
+    if (!cmd.linear_mm_s.allFinite() || !cmd.angular_rad_s.allFinite()) rep.commands_finite = false;
+    rep.max_speed_mm_s = std::max(rep.max_speed_mm_s, cmd.linear_mm_s.norm());
+    rep.max_angular_rad_s = std::max(rep.max_angular_rad_s, cmd.angular_rad_s.norm());
+    if (have_prev) {
+      rep.max_speed_step_mm_s = std::max(rep.max_speed_step_mm_s, (cmd.linear_mm_s - prev_cmd.linear_mm_s).norm());
+      rep.max_angular_step_rad_s =
+          std::max(rep.max_angular_step_rad_s, (cmd.angular_rad_s - prev_cmd.angular_rad_s).norm());
+    }
+    prev_cmd = cmd;
+    have_prev = true;
+    if (c.pushed > 0) {
+      const auto n = truth.nearest(c.newest_target_mm, target_hint, 60);
+      target_hint = n.index;
+      rep.max_target_error_mm = std::max(rep.max_target_error_mm, n.distance_mm);
+      ++rep.targets_checked;
+    }
+    // The true pose is available at the current simulated time only (the evaluator runs
+    // right after the motion thread at the same deadline).
+    const bool now = c.t_s == clock.now_s();
+    const Transform tool = now ? robot.true_pose_now() : c.tool;
+    const auto n = truth.nearest(tool.translation(), hint, hint == TargetCurve::kNone ? 0 : 20);
+    hint = n.index;
+    const double ang_deg = rotation_angle_between(tool.linear(), truth.at(n.index).linear()) * kRadToDeg;
+    const bool tracking = c.state == PipelineState::tracking || c.state == PipelineState::finishing;
+    if (tracking) {
+      err.add(n.distance_mm);
+      ang.add(ang_deg);
+      if (!tracking_started) s_first = n.s_mm;
+      tracking_started = true;
+      s_last = n.s_mm;
+    }
+    if (opt.keep_trace) {
+      SimTraceRow row;
+      row.t_s = c.t_s;
+      row.state = c.state;
+      row.status = c.status;
+      row.evaluated = tracking;
+      row.s_mm = n.s_mm;
+      row.error_mm = n.distance_mm;
+      row.orientation_deg = ang_deg;
+      row.tool_mm = tool.translation();
+      row.truth_mm = n.point;
+      row.speed_mm_s = cmd.linear_mm_s.norm();
+      row.angular_deg_s = cmd.angular_rad_s.norm() * kRadToDeg;
+      row.buffer = c.buffer_size;
+      row.lookahead_mm = c.lookahead_mm;
+      rep.trace.push_back(row);
+    }
+  };
+
+  std::thread evaluator([&, r = std::move(eval_r)]() mutable {
+    ScopedParticipant me(std::move(r));
+    PeriodicLoop loop(clock, dt);
+    loop.start();
+    while (!eval_stop.load(std::memory_order_acquire) && !clock.stopped()) {
+      CycleSample c;
+      while (telemetry.try_pop(c)) evaluate(c);
+      loop.wait_next();
+    }
+    CycleSample c;
+    while (telemetry.try_pop(c)) evaluate(c);
+  });
+  gate = LockstepClock::Reservation();  // release the gate: time may run
+
+  // Observe (not a participant): wait until the pipeline is done or the duration ends.
+  while (!ended.load(std::memory_order_acquire) && !watchdog.tripped() && !clock.stopped()) {
+    clock.sleep_until(clock.now_s() + 0.05);
+  }
+  eval_stop.store(true, std::memory_order_release);
+  pipeline->stop();
+  evaluator.join();
+  if (watchdog.tripped()) rep.watchdog_report = watchdog.report();
+
+  if (!ended.load(std::memory_order_acquire)) {  // the watchdog stopped it
+    end_t = clock.now_s();
+    end_state = pipeline->state();
+    end_fault = pipeline->fault();
+    end_metrics = pipeline->metrics();
+  }
+  const PipelineState st = end_state;
+  const bool done = st == PipelineState::finished || st == PipelineState::fault;
+  rep.state = to_string(st);
+  rep.completed = st == PipelineState::finished;
+  rep.sim_time_s = end_t;
+  rep.metrics = end_metrics;
+  rep.frames = rep.metrics.frames;
+  rep.frames_valid = rep.metrics.frames_valid;
+  rep.outliers_rejected = rep.metrics.outliers_rejected;
+  rep.queue_drops = rep.metrics.queue_drops();
+  rep.tracking_error_mm = err.stats();
+  rep.orientation_error_deg = ang.stats();
+  rep.tracked_length_mm = tracking_started ? std::max(0.0, s_last - s_first) : 0;
+  std::vector<std::int64_t> lat = pipeline->latency_samples_ns();
+  rep.latency_samples = lat.size();
+  rep.latency_p50_ms = percentile_ms(lat, 0.50);
+  rep.latency_p99_ms = percentile_ms(lat, 0.99);
+  rep.latency_max_ms = lat.empty() ? 0 : static_cast<double>(lat.back()) * 1e-6;
+  if (st == PipelineState::fault) rep.faults.emplace_back(to_string(end_fault));
+  if (!rep.watchdog_report.empty()) rep.faults.emplace_back("lockstep_stall");
+  if (!done && rep.watchdog_report.empty()) rep.faults.emplace_back("duration_exceeded");
+  std::optional<double> cause_s;
+  for (const sim::Fault& f : scenario.faults) {
+    if (f.at_s <= end_t && (!cause_s || f.at_s > *cause_s)) cause_s = f.at_s;
+  }
+  for (const std::string& f : rep.faults) {
+    FaultRecord fr;
+    fr.type = f;
+    fr.at_s = end_t;
+    if (cause_s) fr.detected_after_ms = (end_t - *cause_s) * 1e3;
+    rep.fault_records.push_back(fr);
+  }
+  return true;
+}
+
+}  // namespace seamtrack::runtime
