@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <regex>
+#include <cctype>
 
 namespace seamtrack::calib {
 
@@ -20,13 +20,29 @@ std::vector<cv::Point3f> BoardSpec::object_points() const {
 }
 
 BoardSpec parse_board(const std::string& s, double square_mm) {
-  static const std::regex re(R"(^\s*(\d+)\s*[xX]\s*(\d+)\s*$)");
-  std::smatch m;
-  if (!std::regex_match(s, m, re))
-    throw CalibError(ErrorKind::bad_input, "--board '" + s + "': expected COLSxROWS, the inner corners, e.g. 9x6");
+  // COLSxROWS (or X), blanks allowed around the parts.
+  auto bad = [&]() {
+    return CalibError(ErrorKind::bad_input, "--board '" + s + "': expected COLSxROWS, the inner corners, e.g. 9x6");
+  };
+  std::size_t i = 0;
+  auto blanks = [&]() {
+    while (i < s.size() && std::isspace(static_cast<unsigned char>(s[i]))) ++i;
+  };
+  auto number = [&]() {
+    blanks();
+    const std::size_t b0 = i;
+    while (i < s.size() && std::isdigit(static_cast<unsigned char>(s[i])) && i - b0 < 6) ++i;
+    if (i == b0 || (i < s.size() && std::isdigit(static_cast<unsigned char>(s[i])))) throw bad();
+    return std::stoi(s.substr(b0, i - b0));
+  };
   BoardSpec b;
-  b.cols = std::stoi(m[1].str());
-  b.rows = std::stoi(m[2].str());
+  b.cols = number();
+  blanks();
+  if (i >= s.size() || (s[i] != 'x' && s[i] != 'X')) throw bad();
+  ++i;
+  b.rows = number();
+  blanks();
+  if (i != s.size()) throw bad();
   b.square_mm = square_mm;
   if (b.cols < 3 || b.rows < 3 || b.cols > 100 || b.rows > 100)
     throw CalibError(ErrorKind::bad_input,

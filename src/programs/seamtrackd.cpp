@@ -1,12 +1,24 @@
 // seamtrackd: the seam-tracking daemon of one welding cell.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/runtime/check_config.hpp"
+#include "seamtrack/runtime/daemon.hpp"
 #include "seamtrack/runtime/logging.hpp"
 #include "seamtrack/version.hpp"
 
 #include <CLI/CLI.hpp>
 
+#include <atomic>
+#include <csignal>
 #include <iostream>
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler stores to it");
+
+extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_release); }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"seamtrackd: real-time laser seam tracking for robotic arc welding (one cell per config file)",
@@ -19,6 +31,12 @@ int main(int argc, char** argv) {
                  "1 unreadable")
       ->type_name("FILE");
   app.add_option("--log-level", log_level, "Override logging.level: trace|debug|info|warn|error|critical|off");
+  seamtrack::runtime::DaemonOptions run;
+  app.add_option("--scenario", run.scenario,
+                 "Simulated cell only: the scenario to run instead of camera.sim.scenario")
+      ->type_name("FILE");
+  app.add_option("--run-for-s", run.max_run_s, "Stop after this many seconds (0: until the seam is finished)")
+      ->check(CLI::Range(0.0, 1e6));
   CLI11_PARSE(app, argc, argv);
 
   if (!check_path.empty()) return seamtrack::check_config(check_path, std::cout, std::cerr);
@@ -51,9 +69,13 @@ int main(int argc, char** argv) {
     return 1;
   }
   spdlog::info("seamtrackd {} starting: {}", seamtrack::kVersion, seamtrack::config::summary(cfg));
-  // The tracking pipeline, the HAL backends and the supervisor are not built yet: say so and
-  // stop rather than pretend to run a cell.
-  spdlog::error("running a cell is not implemented in this version (only --check-config is); exiting");
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
+  // The supervisor (issue 6) is not built yet: the arc is never switched on.
+  const int rc = seamtrack::runtime::run_cell(cfg, run, g_stop);
   seamtrack::logging::shutdown();
-  return 1;
+  return rc;
 }
