@@ -751,15 +751,16 @@ bool cap_end(const GrayView& g, const Line& l, double u_last, int dir, double bg
 }
 
 // The end of a segment of line l whose continuation is hidden, from the rows of its
-// unsaturated flanks (cap_end() on all pixels, but row by row: robust to a glare gradient
-// and to a neighbour's blur that is flat along u). Beyond its end the stripe blurs round
-// (I = A exp(-(x^2 + z^2) / (2 s^2)), x the distance beyond the end, z across): in every row
-// the profile along u, taken relative to the row's own floor (beyond the end) and plateau
-// (inside the segment), is 1 inside and exp(-x^2 / (2 s^2)) beyond, the same for all rows.
-// So y = sqrt(-2 ln f) = (distance beyond the end) / s is linear in u and reaches 0 at the
-// end: one weighted line fit over the falloff pixels of all rows gives the end and s. The
-// segment lies on side dir of its end (+1: at larger u); u_last is its last centre-line
-// point there. Returns false with too few falloff pixels or a blur out of range.
+// unsaturated flanks (cap_end() fits all pixels at once; this goes row by row, so a glare
+// gradient or a neighbour's blur that is flat along u does not shift it). Beyond its end the
+// stripe blurs round (I = A exp(-(x^2 + z^2) / (2 s^2)), x the distance beyond the end, z
+// across): in every row the profile along u, relative to the row's own floor (beyond the
+// end) and plateau (inside the segment), is 1 inside and f = exp(-x^2 / (2 s^2)) beyond.
+// s comes from the flank rows' plateaus (ln P = ln A - z^2 / (2 s^2)); then every falloff
+// pixel gives the end as x = s sqrt(-2 ln f) away from it, and their weighted mean is the
+// end. The segment lies on side dir of its end (+1: at larger u); u_last is its last
+// centre-line point there. Returns false with too few flank rows or falloff pixels, or a
+// blur out of range. Used when cap_end() fails (lap, face hidden) and for a small step.
 bool cap_end_rows(const GrayView& g, const Line& l, double u_last, int dir, double& eu, double& sigma) {
   constexpr int kRows = 8, kIn0 = 4, kIn1 = 8, kOut0 = 6, kOut1 = 10, kFall = 6;
   constexpr double kMinContrast = 30;
