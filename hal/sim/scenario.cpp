@@ -122,7 +122,8 @@ config::Schema build_schema() {
   // ---- robot ----
   t.map("robot", "Where the torch starts.").def_note("defaults");
   t.vec3("robot.start_offset_mm", "mm", -50, 50,
-         "Error of the torch's start position from the true seam start, base frame.")
+         "Error of the torch's start position, base frame: from the working position (on the seam "
+         "normal at tracking.pitch_mm above the seam start).")
       .def("[0, 0, 0]");
   t.number("robot.start_s_mm", "mm", 0, 100000,
            "Arc length along the seam where the torch starts; less than the seam's length.")
