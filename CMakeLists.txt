@@ -76,7 +76,7 @@ target_link_libraries(seamtrack_calib PUBLIC seamtrack_core seamtrack_extract op
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
 target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config seamtrack_extract seamtrack_hal_sim seamtrack_hal spdlog::spdlog fmt::fmt Threads::Threads
-                      PRIVATE seamtrack_warnings)
+                      PRIVATE nlohmann_json::nlohmann_json seamtrack_warnings)
 if(SYSTEMD_FOUND)
   target_link_libraries(seamtrack_runtime PRIVATE PkgConfig::SYSTEMD)
   target_compile_definitions(seamtrack_runtime PRIVATE SEAMTRACK_HAVE_SYSTEMD=1)
@@ -93,6 +93,70 @@ file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
 target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
+
+# ---- install (cmake --install; the .deb below packs the same tree) ----
+# Only the two programs are installed: the libraries are static, the tests and benchmarks
+# stay in the build tree. Layout: docs/install.md.
+include(GNUInstallDirs)
+set(SEAMTRACK_SYSTEMD_UNIT_DIR "lib/systemd/system" CACHE STRING
+    "Where the systemd unit goes (relative: below the install prefix; Debian: lib/systemd/system)")
+set(SEAMTRACK_SYSUSERS_DIR "lib/sysusers.d" CACHE STRING
+    "Where the sysusers.d file goes (relative: below the install prefix)")
+set(SEAMTRACK_CONFIG_DIR "/etc/seamtrack" CACHE PATH
+    "Where the unit reads the cells' configs (CELL.yaml); created empty by the install")
+
+install(TARGETS seamtrack RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS seamtrackd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+file(GLOB SEAMTRACK_DOCS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/*.md)
+install(FILES ${SEAMTRACK_DOCS} DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# Example configs and scenarios, to copy from: a cell's own config goes to /etc/seamtrack.
+file(GLOB SEAMTRACK_EXAMPLE_CONFIGS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/config/*.yaml)
+install(FILES ${SEAMTRACK_EXAMPLE_CONFIGS} DESTINATION ${CMAKE_INSTALL_DATADIR}/seamtrack/examples)
+install(DIRECTORY config/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/seamtrack/examples
+        FILES_MATCHING PATTERN "*.yaml")
+install(FILES systemd/seamtrack.sysusers DESTINATION ${SEAMTRACK_SYSUSERS_DIR} RENAME seamtrack.conf)
+install(DIRECTORY DESTINATION ${SEAMTRACK_CONFIG_DIR})
+
+# The unit's ExecStart must name seamtrackd where it is installed. CMAKE_INSTALL_FULL_SBINDIR
+# is computed from the prefix at configure time, but `cmake --install --prefix P` and cpack
+# (prefix /usr) install under another prefix, so the unit is configured again at install
+# time, from the prefix in effect then. The configure-time copy in the build tree
+# (build/systemd/seamtrackd@.service) is only for reading.
+set(SEAMTRACK_UNIT_IN ${PROJECT_SOURCE_DIR}/systemd/seamtrackd@.service.in)
+set(SEAMTRACKD_PATH ${CMAKE_INSTALL_FULL_SBINDIR}/seamtrackd)
+set(SEAMTRACK_DOC_DIR ${CMAKE_INSTALL_FULL_DOCDIR})
+configure_file(${SEAMTRACK_UNIT_IN} ${CMAKE_BINARY_DIR}/systemd/seamtrackd@.service @ONLY)
+configure_file(cmake/install-unit.cmake.in ${CMAKE_BINARY_DIR}/cmake/install-unit.cmake @ONLY)
+install(SCRIPT ${CMAKE_BINARY_DIR}/cmake/install-unit.cmake)
+
+# ---- Debian package: `cmake --build build --target package` or `cd build && cpack -G DEB` ----
+set(CPACK_GENERATOR "DEB")
+set(CPACK_PACKAGE_NAME "seamtrack")
+set(CPACK_PACKAGE_VENDOR "seamtrack developers")
+set(CPACK_PACKAGE_CONTACT "seamtrack developers <seamtrack@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "${PROJECT_DESCRIPTION}")
+set(CPACK_PACKAGING_INSTALL_PREFIX "/usr")
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)     # seamtrack_<version>_<arch>.deb
+set(CPACK_DEBIAN_PACKAGE_MAINTAINER "seamtrack developers <seamtrack@localhost>")
+# The extended description (the synopsis is CPACK_PACKAGE_DESCRIPTION_SUMMARY; cpack indents).
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "seamtrackd follows the weld joint with a laser line sensor and streams corrections to
+the robot, with a supervisor that turns the arc off and stops the robot on any fault.
+One systemd instance per cell (seamtrackd@CELL, config /etc/seamtrack/CELL.yaml);
+seamtrack is the command-line tool (config check, calibration, simulation).")
+set(CPACK_DEBIAN_PACKAGE_SECTION "misc")
+set(CPACK_DEBIAN_PACKAGE_PRIORITY "optional")
+# Library dependencies from dpkg-shlibdeps (package dpkg-dev); the postinst creates the user
+# with systemd-sysusers or, failing that, adduser.
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "systemd | adduser")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    ${PROJECT_SOURCE_DIR}/packaging/debian/postinst
+    ${PROJECT_SOURCE_DIR}/packaging/debian/prerm
+    ${PROJECT_SOURCE_DIR}/packaging/debian/postrm)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)
 
 if(SEAMTRACK_BUILD_TESTS)
   enable_testing()

@@ -1,6 +1,7 @@
 #include "seamtrack/sim/faults.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <cstring>
 
 namespace seamtrack::sim {
@@ -12,13 +13,27 @@ const char* to_string(FaultType t) {
     case FaultType::robot_deviation: return "robot_deviation";
     case FaultType::robot_link_loss: return "robot_link_loss";
     case FaultType::arc_fault: return "arc_fault";
+    case FaultType::camera_garbage: return "camera_garbage";
+    case FaultType::thread_stall: return "thread_stall";
+  }
+  return "unknown";
+}
+
+const char* to_string(StallThread t) {
+  switch (t) {
+    case StallThread::capture: return "capture";
+    case StallThread::extraction: return "extraction";
+    case StallThread::planner: return "planner";
+    case StallThread::motion: return "motion";
+    case StallThread::supervisor: return "supervisor";
   }
   return "unknown";
 }
 
 bool fault_type_from_string(const char* s, FaultType& out) {
   for (FaultType t : {FaultType::camera_stall, FaultType::camera_disconnect, FaultType::robot_deviation,
-                      FaultType::robot_link_loss, FaultType::arc_fault}) {
+                      FaultType::robot_link_loss, FaultType::arc_fault, FaultType::camera_garbage,
+                      FaultType::thread_stall}) {
     if (std::strcmp(s, to_string(t)) == 0) {
       out = t;
       return true;
@@ -37,6 +52,21 @@ const Fault* FaultSchedule::active(FaultType type, double t_s) const {
     if (f.type == type && f.active_at(t_s)) return &f;
   }
   return nullptr;
+}
+
+}  // namespace seamtrack::sim
+
+namespace seamtrack::sim {
+
+double FaultSchedule::stalled_until(StallThread thread, double t_s) const {
+  double until = t_s;
+  for (const Fault& f : faults_) {
+    if (f.at_s > t_s) break;
+    if (f.type == FaultType::thread_stall && f.thread == thread && f.active_at(t_s)) {
+      until = std::max(until, f.duration_s > 0 ? f.at_s + f.duration_s : std::numeric_limits<double>::infinity());
+    }
+  }
+  return until;
 }
 
 }  // namespace seamtrack::sim

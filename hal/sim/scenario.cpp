@@ -27,7 +27,10 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 constexpr std::array all_fault_types{FaultType::camera_stall, FaultType::camera_disconnect,
                                      FaultType::robot_deviation, FaultType::robot_link_loss,
-                                     FaultType::arc_fault};
+                                     FaultType::arc_fault, FaultType::camera_garbage,
+                                     FaultType::thread_stall};
+constexpr std::array all_stall_threads{StallThread::capture, StallThread::extraction, StallThread::planner,
+                                       StallThread::motion, StallThread::supervisor};
 
 /// Consecutive seam points closer than this are a mistake (SeamCurve itself needs 1e-6 mm).
 constexpr double kMinPointDistanceMm = 1e-3;
@@ -135,7 +138,8 @@ config::Schema build_schema() {
       .required();
   t.choice("faults[].type", config::names_of(all_fault_types),
            "camera_stall (frames stop), camera_disconnect, robot_deviation (the pose jumps by "
-           "mm), robot_link_loss, arc_fault (the welder reports a fault).")
+           "mm), robot_link_loss, arc_fault (the welder reports a fault), camera_garbage (frames "
+           "keep coming but are noise), thread_stall (a pipeline thread stops; see thread).")
       .required()
       .noun("fault type");
   t.number("faults[].duration_s", "s", 0, 86400, "How long it lasts; 0 = until the end of the run.")
@@ -143,6 +147,10 @@ config::Schema build_schema() {
   t.number("faults[].mm", "mm", 0.01, 500,
            "Size of the jump off the commanded path; robot_deviation only.")
       .required_when("type is robot_deviation");
+  t.choice("faults[].thread", config::names_of(all_stall_threads),
+           "The thread that stops; thread_stall only.")
+      .required_when("type is thread_stall")
+      .noun("thread");
 
   return std::move(t).build("scenario");
 }
@@ -365,6 +373,7 @@ class Loader {
     const auto at = f.number("at_s");
     const auto duration = f.number("duration_s");
     const auto mm = f.number("mm");
+    const auto thread = f.choice("thread", all_stall_threads);
     if (type) x.type = *type;
     if (at) {
       x.at_s = *at;
@@ -384,6 +393,16 @@ class Loader {
         f.error("mm", std::string("does not apply to fault type ") +
                           config::quote(to_string(*type)) +
                           " (expected it only with type robot_deviation)");
+      }
+      if (*type == FaultType::thread_stall) {
+        if (!f.has("thread"))
+          f.missing("thread");
+        else if (thread)
+          x.thread = *thread;
+      } else if (f.has("thread")) {
+        f.error("thread", std::string("does not apply to fault type ") +
+                              config::quote(to_string(*type)) +
+                              " (expected it only with type thread_stall)");
       }
     }
     return x;

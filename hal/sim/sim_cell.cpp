@@ -93,6 +93,11 @@ class SimCamera final : public hal::Camera {
     hal::Image8& target = full_roi_ ? dst : full_;
     cell_.render_at(pose, next_index_, s_hint_, target, truth_);
     if (truth_.stripe_status == StripeStatus::ok) s_hint_ = truth_.s_mm;
+    if (cell_.faults_.active(FaultType::camera_garbage, t_k)) {
+      cell_.renderer_.garbage_frame(next_index_, target);
+      truth_.corrupt = true;
+      truth_.corrupt_kind = CorruptKind::noise;
+    }
     if (!full_roi_) crop(dst);
     truth_.frame_index = next_index_;
     cell_.store_truth(truth_);

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_extract(app));
   add(seamtrack::cli::add_sim(app));
   add(seamtrack::cli::add_calib(app));
+  add(seamtrack::cli::add_ctl(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

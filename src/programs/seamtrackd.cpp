@@ -13,10 +13,11 @@
 
 namespace {
 
-std::atomic<bool> g_stop{false};
+std::atomic<bool> g_stop{false}, g_reload{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler stores to it");
 
 extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_release); }
+extern "C" void on_hangup(int) { g_reload.store(true, std::memory_order_release); }
 
 }  // namespace
 
@@ -35,8 +36,11 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", run.scenario,
                  "Simulated cell only: the scenario to run instead of camera.sim.scenario")
       ->type_name("FILE");
-  app.add_option("--run-for-s", run.max_run_s, "Stop after this many seconds (0: until the seam is finished)")
+  app.add_option("--run-for-s", run.max_run_s, "Stop after this many seconds (0: until SIGTERM / SIGINT)")
       ->check(CLI::Range(0.0, 1e6));
+  app.add_flag("--start", run.start, "Start the job at once (as `seamtrack ctl start`); else wait IDLE for it");
+  app.add_flag("--once", run.once,
+               "Exit when the first job ends: 0 the seam finished or a stop was asked, 3 a fault");
   CLI11_PARSE(app, argc, argv);
 
   if (!check_path.empty()) return seamtrack::check_config(check_path, std::cout, std::cerr);
@@ -74,8 +78,12 @@ int main(int argc, char** argv) {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGTERM, &sa, nullptr);
   sigaction(SIGINT, &sa, nullptr);
-  // The supervisor (issue 6) is not built yet: the arc is never switched on.
-  const int rc = seamtrack::runtime::run_cell(cfg, run, g_stop);
+  struct sigaction hup {};
+  hup.sa_handler = on_hangup;
+  sigemptyset(&hup.sa_mask);
+  sigaction(SIGHUP, &hup, nullptr);
+  run.config_path = config_path;
+  const int rc = seamtrack::runtime::run_daemon(cfg, run, g_stop, g_reload);
   seamtrack::logging::shutdown();
   return rc;
 }

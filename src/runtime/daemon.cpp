@@ -1,10 +1,13 @@
 #include "seamtrack/runtime/daemon.hpp"
 
 #include "seamtrack/hal/factory.hpp"
+#include "seamtrack/runtime/control_socket.hpp"
 #include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/runtime/pipeline.hpp"
 #include "seamtrack/sim/scenario.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #ifdef SEAMTRACK_HAVE_SYSTEMD
@@ -12,22 +15,35 @@
 #endif
 
 #include <chrono>
+#include <cmath>
+#include <condition_variable>
 #include <exception>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <thread>
 
 namespace seamtrack::runtime {
 namespace {
 
-void notify(const char* state) {
+void notify(const std::string& state) {
 #ifdef SEAMTRACK_HAVE_SYSTEMD
-  sd_notify(0, state);  // no-op outside systemd (NOTIFY_SOCKET unset)
+  sd_notify(0, state.c_str());  // no-op outside systemd (NOTIFY_SOCKET unset)
 #else
   (void)state;
 #endif
 }
 
-/// The wall clock counted from the start of the run: the simulated cell's scenario times
+/// The watchdog interval systemd asked for (WatchdogSec; WATCHDOG_USEC), or 0.
+double watchdog_interval_s() {
+#ifdef SEAMTRACK_HAVE_SYSTEMD
+  std::uint64_t usec = 0;
+  if (sd_watchdog_enabled(0, &usec) > 0) return static_cast<double>(usec) * 1e-6;
+#endif
+  return 0;
+}
+
+/// The wall clock counted from the start of the job: the simulated cell's scenario times
 /// (scripted faults at_s) are from the start, as in `seamtrack sim`.
 class RunClock final : public hal::Clock {
  public:
@@ -40,94 +56,460 @@ class RunClock final : public hal::Clock {
   double t0_;
 };
 
+double r4(double x) { return std::round(x * 1e4) / 1e4; }
+
+double mono_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// One job: the backends and the pipeline, on a clock from the job's start.
+struct Job {
+  RunClock clock;
+  hal::Backends dev;
+  std::unique_ptr<Pipeline> pipeline;
+  PipelineState last = PipelineState::idle;
+  bool fault_reported = false;
+  bool emergency = false;
+  ~Job() {
+    if (pipeline) pipeline->stop();
+    if (dev.camera) dev.camera->stop();
+  }
+};
+
+class Daemon {
+ public:
+  Daemon(const config::CellConfig& cell, const DaemonOptions& opt) : cell_(cell), opt_(opt), t0_(mono_s()) {}
+
+  int run(const std::atomic<bool>& stop, std::atomic<bool>& reload) {
+    if (!apply_scenario(cell_)) return kDaemonStartFailed;
+    std::unique_ptr<ControlServer> server;
+    if (!cell_.control.socket_path.empty()) {
+      try {
+        server = std::make_unique<ControlServer>(cell_.control.socket_path,
+                                                 [this](const std::string& c) { return handle(c); });
+      } catch (const std::exception& e) {
+        spdlog::error("control socket: {}", e.what());
+        return kDaemonStartFailed;
+      }
+    }
+    const double wd = watchdog_interval_s();
+    if (wd > 0) spdlog::info("systemd watchdog every {:.3f} s: fed at half of it while the supervisor is healthy", wd);
+    if (opt_.start) {
+      std::string err;
+      std::lock_guard lk(m_);
+      if (!start_job(err)) {
+        spdlog::error("{}", err);
+        return kDaemonStartFailed;
+      }
+    }
+    notify("READY=1");
+    spdlog::info("ready: {}", opt_.start ? "the job runs" : "IDLE, waiting for `seamtrack ctl start`");
+    int rc = kDaemonFinished;
+    double last_ping = -1e9, next_status = 0, next_log = mono_s() + opt_.status_log_s;
+    std::string last_status;
+    bool reload_pending = false;
+    while (!stop.load(std::memory_order_acquire)) {
+      if (opt_.max_run_s > 0 && mono_s() - t0_ >= opt_.max_run_s) {
+        spdlog::info("--run-for-s {} reached", opt_.max_run_s);
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (reload.exchange(false)) reload_pending = true;
+      bool healthy = true;
+      bool done = false;
+      {
+        std::unique_lock lk(m_);
+        serve_request(lk);
+        if (job_) {
+          healthy = watch_job(done, rc);
+        }
+        if (reload_pending && !job_running()) {
+          reload_config();
+          reload_pending = false;
+        } else if (reload_pending && !reload_noted_) {
+          spdlog::info("SIGHUP: the config is re-read when the job has ended (state {})", state_name());
+          reload_noted_ = true;
+        }
+        // systemd.
+        const double now = mono_s();
+        if (healthy && wd > 0 && now - last_ping >= wd / 2) {
+          notify("WATCHDOG=1");
+          last_ping = now;
+        }
+        const std::string st = status_line();
+        if (st != last_status || now >= next_status) {
+          notify("STATUS=" + st);
+          last_status = st;
+          next_status = now + 1;
+        }
+        if (job_running() && opt_.status_log_s > 0 && now >= next_log) {
+          spdlog::info("{}", st);
+          next_log = now + opt_.status_log_s;
+        }
+      }
+      if (done && opt_.once) break;
+    }
+    const bool asked = stop.load(std::memory_order_acquire);
+    notify("STOPPING=1");
+    {
+      std::lock_guard lk(m_);
+      if (job_) {
+        const bool faulted = job_->pipeline->state() == PipelineState::fault;
+        end_job(asked ? "SIGTERM" : "the end of the run");
+        if (faulted && opt_.once) rc = kDaemonFault;
+      }
+    }
+    server.reset();
+    spdlog::info("seamtrackd exits ({})", rc == kDaemonFault ? "fault" : "clean");
+    return rc;
+  }
+
+ private:
+  // ---- jobs (main thread, under m_) ----
+
+  bool apply_scenario(config::CellConfig& cell) const {
+    if (!opt_.scenario.empty()) {
+      if (cell.camera.backend != config::CameraBackend::sim) {
+        spdlog::error("--scenario is for the simulated cell only (camera.backend is '{}')",
+                      config::to_string(cell.camera.backend));
+        return false;
+      }
+      if (!cell.camera.sim) cell.camera.sim = config::SimCameraConfig{};
+      cell.camera.sim->scenario = opt_.scenario;
+    }
+    // The simulated workpiece must be the joint the cell is set up for.
+    if (cell.camera.backend == config::CameraBackend::sim && cell.camera.sim && !cell.camera.sim->scenario.empty()) {
+      const sim::ScenarioLoad sl = sim::load_scenario(cell.camera.sim->scenario);
+      if (!sl.ok()) {
+        spdlog::error("camera.sim.scenario: {} does not load{}", cell.camera.sim->scenario,
+                      sl.errors.empty() ? "" : ": " + sl.errors.front().to_string());
+        return false;
+      }
+      if (sl.scenario->workpiece.joint != cell.joint.type) {
+        spdlog::error("joint.type is '{}' but the scenario {} welds a '{}' joint", config::to_string(cell.joint.type),
+                      cell.camera.sim->scenario, config::to_string(sl.scenario->workpiece.joint));
+        return false;
+      }
+    }
+    return true;
+  }
+
+  bool start_job(std::string& err) {
+    auto job = std::make_unique<Job>();
+    job->dev = hal::create_backends(cell_, job->clock, err);
+    if (!job->dev) return false;
+    hal::Backends& d = job->dev;
+    if (const hal::StartupStatus s = d.camera->open(hal::camera_settings(cell_.camera)); !s) {
+      err = "camera: " + s.message;
+      return false;
+    }
+    if (const hal::StartupStatus s = d.robot->connect(); !s) {
+      err = "robot: " + s.message;
+      return false;
+    }
+    if (const hal::StartupStatus s = d.welder->connect(); !s) {
+      err = "welder: " + s.message;
+      return false;
+    }
+    if (const hal::StartupStatus s = d.camera->start(); !s) {
+      err = "camera: " + s.message;
+      return false;
+    }
+    PipelineConfig pc = PipelineConfig::from_cell(cell_);
+    // The simulated cell's scripted thread_stall faults (the fault matrix, the watchdog test).
+    if (cell_.camera.backend == config::CameraBackend::sim && job->dev.owner) {
+      const auto* simcell = static_cast<const sim::SimCell*>(job->dev.owner.get());
+      const sim::FaultSchedule& script = simcell->faults();
+      bool any = false;
+      for (const sim::Fault& f : script.faults()) any = any || f.type == sim::FaultType::thread_stall;
+      if (any) {
+        pc.stall_until = [&script](int thread, double now_s) {
+          return script.stalled_until(static_cast<sim::StallThread>(thread), now_s);
+        };
+      }
+    }
+    try {
+      job->pipeline = std::make_unique<Pipeline>(pc, job->clock, *d.camera, *d.robot, *d.welder);
+    } catch (const std::exception& e) {
+      err = std::string("pipeline: ") + e.what();
+      return false;
+    }
+    FreeThreads binder;
+    job->pipeline->start(binder);
+    job->last = job->pipeline->state();
+    job_ = std::move(job);
+    job_start_ = mono_s();
+    last_fault_.clear();
+    last_fault_detail_.clear();
+    ended_state_.clear();
+    spdlog::info("job started: tracking a {} joint at {} mm/s (camera {}, robot {}, welder {})",
+                 config::to_string(cell_.joint.type), cell_.tracking.travel_speed_mm_s,
+                 config::to_string(cell_.camera.backend), config::to_string(cell_.robot.backend),
+                 config::to_string(cell_.welder.backend));
+    spdlog::info("state IDLE -> {}", to_string(job_->last));
+    return true;
+  }
+
+  /// Stops the job (arc off and robot stopped first, by the supervisor), joins its threads,
+  /// logs the summary and closes the backends.
+  void end_job(const char* why) {
+    if (!job_) return;
+    Pipeline& p = *job_->pipeline;
+    const PipelineState before = p.state();
+    const double t = job_->clock.now_s();
+    p.stop();
+    const PipelineMetrics m = p.metrics();
+    const FaultInfo fi = p.fault_info();
+    if (before != PipelineState::fault && before != PipelineState::finished) {
+      spdlog::info("stopped by {} in {}: arc off {:.3f} ms and robot stop {:.3f} ms after the request{}", why,
+                   to_string(before), fi.arc_off_after_ms, fi.robot_stop_after_ms,
+                   fi.by_supervisor ? "" : " (from the main thread: the supervisor did not answer)");
+    }
+    spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
+                 before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
+                 t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
+    ended_state_ = before == PipelineState::finished ? "FINISHED" : "IDLE";
+    job_.reset();
+    if (ended_state_ != to_string(before)) spdlog::info("state {} -> {}", to_string(before), ended_state_);
+  }
+
+  /// Once per main-loop turn with a job: state changes, the fault report, the supervisor's
+  /// heartbeat. Returns false when the supervisor is not healthy (the watchdog is not fed).
+  bool watch_job(bool& done, int& rc) {
+    Job& j = *job_;
+    Pipeline& p = *j.pipeline;
+    const double now = j.clock.now_s();
+    bool healthy = p.supervisor_alive(now);
+    if (!healthy && !j.emergency) {
+      j.emergency = true;
+      const bool latched = p.emergency_stop(now);
+      spdlog::critical("the supervisor has not run for over {:.0f} ms: arc off and robot stopped from the main "
+                       "thread{}; the systemd watchdog is no longer fed",
+                       cell_.safety.heartbeat_timeout_s * 1e3, latched ? "" : " (again)");
+    }
+    const PipelineState s = p.state();
+    if (s != j.last) {
+      spdlog::info("state {} -> {}", to_string(j.last), to_string(s));
+      if (s == PipelineState::tracking) spdlog::info("arc on (the supervisor switched it on)");
+      j.last = s;
+    }
+    if (s == PipelineState::fault && p.fault_latched() && !j.fault_reported) {
+      j.fault_reported = true;
+      report_fault(p);
+      done = true;
+      rc = opt_.once ? kDaemonFault : kDaemonFinished;
+    }
+    if (s == PipelineState::finished) {
+      spdlog::info("the seam is finished: arc off");
+      end_job("the seam's end");
+      done = true;
+      rc = kDaemonFinished;
+    }
+    return healthy;
+  }
+
+  void report_fault(const Pipeline& p) {
+    const FaultInfo fi = p.fault_info();
+    last_fault_ = fi.name();
+    last_fault_detail_ = fi.detail();
+    spdlog::error("FAULT {} at {:.3f} s: arc off {:.4f} ms after detection (it was {}), robot stop sent {:.4f} ms "
+                  "after; latched until `seamtrack ctl reset`",
+                  last_fault_detail_, fi.detected_s, fi.arc_off_after_ms, fi.arc_was_on ? "on" : "off",
+                  fi.robot_stop_after_ms);
+    const std::vector<FlightRecord> rec = p.flight_record();
+    spdlog::warn("flight recorder: the last {} supervisor cycles (t_s phase arc frame_age_ms invalid_in_a_row "
+                 "buffer tool_mm[3] deviation_mm deviation_deg cmd_mm_s cmd_deg_s state_age_ms fault)",
+                 rec.size());
+    static const char* phases[] = {"idle", "approach", "tracking", "finishing", "finished", "fault"};
+    std::size_t n = 0;
+    for (const FlightRecord& r : rec) {
+      spdlog::warn("flight {:.4f} {} {} {:.1f} {} {} {:.3f} {:.3f} {:.3f} {:.4f} {:.3f} {:.3f} {:.3f} {:.1f} {}", r.t_s,
+                   phases[static_cast<int>(r.phase)], r.arc_on ? "on" : "off",
+                   r.frame_age_s < 0 ? -1.0 : r.frame_age_s * 1e3, r.invalid_in_a_row, r.buffer_size, r.tool_mm[0],
+                   r.tool_mm[1], r.tool_mm[2], r.deviation_mm, r.deviation_deg, r.cmd_speed_mm_s,
+                   r.cmd_angular_deg_s, r.state_age_s < 0 ? -1.0 : r.state_age_s * 1e3, to_string(r.fault));
+      // Paced, so that the asynchronous logger's queue never overruns (nothing is lost).
+      if (++n % 256 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    spdlog::warn("flight recorder: end");
+  }
+
+  void reload_config() {
+    reload_noted_ = false;
+    if (opt_.config_path.empty()) {
+      spdlog::warn("SIGHUP: no config file to re-read");
+      return;
+    }
+    const config::LoadResult r = config::load_cell_config(opt_.config_path);
+    if (!r.ok()) {
+      spdlog::error("SIGHUP: {} is not valid; the config in use is kept:", opt_.config_path);
+      for (const config::ConfigError& e : r.errors) spdlog::error("  {}", e.to_string());
+      return;
+    }
+    config::CellConfig c = *r.config;
+    if (!apply_scenario(c)) {
+      spdlog::error("SIGHUP: the config in use is kept");
+      return;
+    }
+    if (c.control.socket_path != cell_.control.socket_path) {
+      spdlog::warn("SIGHUP: control.socket_path changed to {}: it takes effect at the next start of seamtrackd",
+                   c.control.socket_path);
+      c.control.socket_path = cell_.control.socket_path;
+    }
+    cell_ = c;
+    spdlog::info("SIGHUP: {} re-read: {}", opt_.config_path, config::summary(cell_));
+  }
+
+  // ---- state ----
+
+  bool job_running() const { return job_ != nullptr && job_->pipeline->state() != PipelineState::fault; }
+
+  std::string state_name() const {
+    if (job_) return to_string(job_->pipeline->state());
+    return ended_state_.empty() ? "IDLE" : ended_state_;
+  }
+
+  std::string status_line() const {
+    std::string s = state_name();
+    if (!job_) return s;
+    const Pipeline& p = *job_->pipeline;
+    const PipelineMetrics m = p.metrics();
+    s += fmt::format(": {:.1f} s, {} frames ({} valid), arc {}", job_->clock.now_s(), m.frames, m.frames_valid,
+                     p.safety().arc_on ? "on" : "off");
+    Vec3 q;
+    if (p.last_seam_point(q)) s += fmt::format(", seam at [{:.1f}, {:.1f}, {:.1f}] mm", q[0], q[1], q[2]);
+    if (p.fault_latched()) s += ", fault " + p.fault_info().detail();
+    return s;
+  }
+
+  std::string status_json() const {
+    nlohmann::ordered_json j;
+    j["ok"] = true;
+    j["state"] = state_name();
+    j["cell"] = cell_.cell.name;
+    const Pipeline* p = job_ ? job_->pipeline.get() : nullptr;
+    const bool latched = p != nullptr && p->fault_latched();
+    const std::string fault = latched ? std::string(p->fault_info().name()) : last_fault_;
+    const std::string detail = latched ? p->fault_info().detail() : last_fault_detail_;
+    j["fault"] = fault.empty() ? nullptr : nlohmann::ordered_json(fault);
+    j["fault_detail"] = detail.empty() ? nullptr : nlohmann::ordered_json(detail);
+    j["job_running"] = job_running();
+    j["arc"] = p != nullptr && p->safety().arc_on ? "on" : "off";
+    const PipelineMetrics m = p != nullptr ? p->metrics() : PipelineMetrics{};
+    j["counters"] = {{"frames", m.frames},
+                     {"frames_valid", m.frames_valid},
+                     {"outliers_rejected", m.outliers_rejected},
+                     {"queue_drops", m.queue_drops()},
+                     {"commands", m.commands},
+                     {"command_errors", m.command_errors}};
+    Vec3 q;
+    if (p != nullptr && p->last_seam_point(q)) {
+      j["last_seam_mm"] = {std::round(q[0] * 1e3) / 1e3, std::round(q[1] * 1e3) / 1e3, std::round(q[2] * 1e3) / 1e3};
+    } else {
+      j["last_seam_mm"] = nullptr;
+    }
+    j["latency_ms"] = {{"last", r4(p != nullptr ? p->last_latency_ms() : 0.0)},
+                       {"max", r4(p != nullptr ? p->max_latency_ms() : 0.0)}};
+    j["deviation_mm"] = r4(p != nullptr ? p->safety().deviation_mm : 0.0);
+    j["job_time_s"] = r4(job_ ? job_->clock.now_s() : 0.0);
+    j["uptime_s"] = r4(mono_s() - t0_);
+    return j.dump();
+  }
+
+  // ---- control requests: the server thread asks, the main loop does ----
+
+  enum class Request { none, start, stop, reset };
+
+  static std::string reply_error(const std::string& what) {
+    nlohmann::ordered_json j;
+    j["ok"] = false;
+    j["error"] = what;
+    return j.dump();
+  }
+
+  std::string handle(const std::string& cmd) {
+    std::unique_lock lk(m_);
+    if (cmd == "status") return status_json();
+    Request r = Request::none;
+    if (cmd == "start") r = Request::start;
+    if (cmd == "stop") r = Request::stop;
+    if (cmd == "reset") r = Request::reset;
+    if (r == Request::none) return reply_error("unknown command '" + cmd + "' (expected status, start, stop or reset)");
+    if (pending_ != Request::none) return reply_error("busy with another request");
+    pending_ = r;
+    answer_.reset();
+    // The main loop serves it within one turn (20 ms); starting a job may take a little longer.
+    if (!cv_.wait_for(lk, std::chrono::seconds(10), [this] { return answer_.has_value(); })) {
+      pending_ = Request::none;
+      return reply_error("the daemon did not answer within 10 s");
+    }
+    std::string a = *answer_;
+    answer_.reset();
+    return a;
+  }
+
+  void serve_request(std::unique_lock<std::mutex>&) {
+    if (pending_ == Request::none) return;
+    const Request r = pending_;
+    pending_ = Request::none;
+    const std::string st = state_name();
+    std::string answer;
+    if (r == Request::start) {
+      if (job_) {
+        answer = reply_error(job_->pipeline->state() == PipelineState::fault
+                                 ? "in FAULT (" + last_fault_detail_ + "): `seamtrack ctl reset` first"
+                                 : "a job is already running (state " + st + ")");
+      } else {
+        spdlog::info("control: start");
+        std::string err;
+        if (start_job(err)) {
+          answer = status_json();
+        } else {
+          spdlog::error("start refused: {}", err);
+          answer = reply_error("cannot start: " + err);
+        }
+      }
+    } else if (r == Request::stop) {
+      if (job_ && job_->pipeline->state() != PipelineState::fault) {
+        spdlog::info("control: stop");
+        end_job("`seamtrack ctl stop`");
+      }
+      answer = status_json();  // stopping when nothing runs is not an error
+    } else {
+      if (job_ && job_->pipeline->state() == PipelineState::fault) {
+        spdlog::info("control: reset of FAULT {}", last_fault_detail_);
+        end_job("reset");
+        ended_state_ = "IDLE";
+        last_fault_.clear();
+        last_fault_detail_.clear();
+        answer = status_json();
+      } else {
+        answer = reply_error("nothing to reset (state " + st + ")");
+      }
+    }
+    answer_ = answer;
+    cv_.notify_all();
+  }
+
+  std::mutex m_;
+  std::condition_variable cv_;
+  config::CellConfig cell_;
+  DaemonOptions opt_;
+  double t0_ = 0, job_start_ = 0;
+  std::unique_ptr<Job> job_;
+  std::string ended_state_;  // after a job: FINISHED or IDLE
+  std::string last_fault_, last_fault_detail_;
+  Request pending_ = Request::none;
+  std::optional<std::string> answer_;
+  bool reload_noted_ = false;
+};
+
 }  // namespace
 
-int run_cell(const config::CellConfig& cell_in, const DaemonOptions& opt, const std::atomic<bool>& stop) {
-  config::CellConfig cell = cell_in;
-  if (!opt.scenario.empty()) {
-    if (cell.camera.backend != config::CameraBackend::sim) {
-      spdlog::error("--scenario is for the simulated cell only (camera.backend is '{}')",
-                    config::to_string(cell.camera.backend));
-      return kDaemonStartFailed;
-    }
-    if (!cell.camera.sim) cell.camera.sim = config::SimCameraConfig{};
-    cell.camera.sim->scenario = opt.scenario;
-  }
-  // The simulated workpiece must be the joint the cell is set up for.
-  if (cell.camera.backend == config::CameraBackend::sim && cell.camera.sim && !cell.camera.sim->scenario.empty()) {
-    const sim::ScenarioLoad sl = sim::load_scenario(cell.camera.sim->scenario);
-    if (sl.ok() && sl.scenario->workpiece.joint != cell.joint.type) {
-      spdlog::error("joint.type is '{}' but the scenario {} welds a '{}' joint", config::to_string(cell.joint.type),
-                    cell.camera.sim->scenario, config::to_string(sl.scenario->workpiece.joint));
-      return kDaemonStartFailed;
-    }
-  }
-  RunClock clock;
-  std::string err;
-  hal::Backends dev = hal::create_backends(cell, clock, err);
-  if (!dev) {
-    spdlog::error("{}", err);
-    return kDaemonStartFailed;
-  }
-  if (const hal::StartupStatus s = dev.camera->open(hal::camera_settings(cell.camera)); !s) {
-    spdlog::error("camera: {}", s.message);
-    return kDaemonStartFailed;
-  }
-  if (const hal::StartupStatus s = dev.robot->connect(); !s) {
-    spdlog::error("robot: {}", s.message);
-    return kDaemonStartFailed;
-  }
-  if (const hal::StartupStatus s = dev.camera->start(); !s) {
-    spdlog::error("camera: {}", s.message);
-    return kDaemonStartFailed;
-  }
-  std::unique_ptr<Pipeline> pipeline;
-  try {
-    pipeline = std::make_unique<Pipeline>(PipelineConfig::from_cell(cell), clock, *dev.camera, *dev.robot);
-  } catch (const std::exception& e) {
-    dev.camera->stop();
-    spdlog::error("pipeline: {}", e.what());
-    return kDaemonStartFailed;
-  }
-  FreeThreads binder;
-  pipeline->start(binder);
-  notify("READY=1");
-  spdlog::info("tracking a {} joint at {} mm/s (camera {}, robot {})", config::to_string(cell.joint.type),
-               cell.tracking.travel_speed_mm_s, config::to_string(cell.camera.backend),
-               config::to_string(cell.robot.backend));
-  const double t0 = clock.now_s();
-  PipelineState last = pipeline->state();
-  double next_report = t0 + 5;
-  while (!stop.load(std::memory_order_acquire) && !pipeline->done() &&
-         (opt.max_run_s <= 0 || clock.now_s() - t0 < opt.max_run_s)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    const PipelineState s = pipeline->state();
-    if (s != last) {
-      spdlog::info("state {} -> {}", to_string(last), to_string(s));
-      last = s;
-    }
-    if (clock.now_s() >= next_report) {
-      const PipelineMetrics m = pipeline->metrics();
-      spdlog::info("{:.0f} s: {} frames ({} valid), {} outliers rejected, {} queue drops", clock.now_s() - t0,
-                   m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops());
-      next_report += 5;
-    }
-  }
-  const bool asked = stop.load(std::memory_order_acquire);
-  notify("STOPPING=1");
-  pipeline->stop();
-  dev.robot->stop(clock.now_s());
-  dev.camera->stop();
-  const PipelineMetrics m = pipeline->metrics();
-  const PipelineState st = pipeline->state();
-  spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
-               asked && st != PipelineState::fault && st != PipelineState::finished ? "stopped" : to_string(st),
-               clock.now_s() - t0, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
-  if (st == PipelineState::fault) {
-    spdlog::error("fault: {}", to_string(pipeline->fault()));
-    return kDaemonFault;
-  }
-  return kDaemonFinished;
+int run_daemon(const config::CellConfig& cell, const DaemonOptions& opt, const std::atomic<bool>& stop,
+               std::atomic<bool>& reload) {
+  Daemon d(cell, opt);
+  return d.run(stop, reload);
 }
 
 }  // namespace seamtrack::runtime

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
@@ -50,6 +51,7 @@ const char* to_string(PipelineFault f) {
     case PipelineFault::no_seam_found: return "no_seam_found";
     case PipelineFault::seam_lost: return "seam_lost";
     case PipelineFault::rt_setup_failed: return "rt_setup_failed";
+    case PipelineFault::safety_stop: return "safety_stop";
   }
   return "?";
 }
@@ -99,6 +101,7 @@ PipelineConfig PipelineConfig::from_cell(const config::CellConfig& cell) {
   c.law.max_path_age_s = 0;
   c.frame_timeout_s = cell.camera.frame_timeout_s;
   c.frame_buffers = static_cast<std::size_t>(std::max(2, cell.camera.buffer_count));
+  c.supervisor = SupervisorConfig::from_cell(cell);
   return c;
 }
 
@@ -129,6 +132,12 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
   const extract::ExtractResult& r = extractor_.process(view);
   last_ = &r;
   m.stripe_length_px = static_cast<double>(r.features.total_length_px);
+  m.extracted = r.valid;
+  if (!r.valid && r.line != nullptr && r.line->width > 0) {
+    int corrupt = 0;
+    for (const extract::ColumnState c : r.line->state) corrupt += c == extract::ColumnState::corrupt ? 1 : 0;
+    m.unreadable = 2 * corrupt >= r.line->width;
+  }
   const std::optional<Transform> pose = poses.pose_at(frame.t_s, max_extrapolation_s_);
   if (pose) {
     const Transform base_T_cam = *pose * sensor_.tool_T_camera();
@@ -172,7 +181,8 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
       builder_(cfg.path),
       end_invalid_frames_(cfg.end_invalid_frames),
       end_gap_mm_(cfg.end_gap_mm),
-      end_stripe_ratio_(cfg.end_stripe_ratio) {}
+      end_stripe_ratio_(cfg.end_stripe_ratio),
+      shortening_ratio_(cfg.shortening_stripe_ratio) {}
 
 int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
   int n = 0;
@@ -193,6 +203,7 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   if (ended_) return 0;
   const std::int64_t t0 = steady_ns();
   if (m.valid) {
+    invalid_all_ = 0;
     // The usual stripe length: the longest recent one (slowly forgetting), so that a stripe
     // that shortens toward the plates' end is measured against the full one.
     stripe_px_ = std::max(0.998 * stripe_px_, m.stripe_length_px);
@@ -202,11 +213,16 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     pauta_.push(m.point);
     return drain(out, proc_ns + (steady_ns() - t0));
   }
+  const bool short_stripe = m.stripe_length_px < end_stripe_ratio_ * stripe_px_;
+  // Extraction failures count toward the supervisor's limit, except a stripe that is
+  // shortening (maybe the plates' end, judged below); a frame without a robot pose is not
+  // the camera's failure.
+  if (!m.extracted && (m.unreadable || !(m.stripe_length_px < shortening_ratio_ * stripe_px_))) ++invalid_all_;
   if (!have_valid_) return 0;
   // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
   // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)
   // is not the end: the path then goes stale and the motion stage stops (seam_lost).
-  if (!(m.stripe_length_px < end_stripe_ratio_ * stripe_px_)) {
+  if (!short_stripe) {
     invalid_run_ = 0;
     return 0;
   }
@@ -407,11 +423,13 @@ std::unique_ptr<ThreadBinding> LockstepThreads::reserve(std::string_view name) {
 // ---------------------------------------------------------------------------------------
 // Pipeline
 
-Pipeline::Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot)
+Pipeline::Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
+                   hal::Welder& welder)
     : cfg_(cfg),
       clock_(clock),
       camera_(camera),
       robot_(robot),
+      welder_(welder),
       pool_(cfg.frame_buffers, camera.width(), camera.height()),
       spare_(camera.width(), camera.height()),
       seam_q_(cfg.seam_queue),
@@ -420,9 +438,11 @@ Pipeline::Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& ca
       poses_(cfg.pose_history),
       extraction_(cfg, camera.width(), camera.height()),
       planner_(cfg),
-      motion_(cfg) {
+      motion_(cfg),
+      logic_(cfg.supervisor) {
   if (camera.width() <= 0 || camera.height() <= 0) throw std::invalid_argument("pipeline: the camera is not open");
   latency_ns_.reserve(cfg.latency_samples);
+  for (auto& b : beats_) b.store(-1, std::memory_order_relaxed);
 }
 
 Pipeline::~Pipeline() { stop(); }
@@ -434,17 +454,105 @@ void Pipeline::start(ThreadBinder& binder) {
   auto b_ext = binder.reserve("extraction");
   auto b_pln = binder.reserve("planner");
   auto b_mot = binder.reserve("motion");
+  auto b_sup = binder.reserve("supervisor");
+  threads_running_.store(true, std::memory_order_release);
   threads_.emplace_back([this, b = std::move(b_cap)]() mutable { capture_main(std::move(b)); });
   threads_.emplace_back([this, b = std::move(b_ext)]() mutable { extraction_main(std::move(b)); });
   threads_.emplace_back([this, b = std::move(b_pln)]() mutable { planner_main(std::move(b)); });
   threads_.emplace_back([this, b = std::move(b_mot)]() mutable { motion_main(std::move(b)); });
+  threads_.emplace_back([this, b = std::move(b_sup)]() mutable { supervisor_main(std::move(b)); });
 }
 
 void Pipeline::stop() {
+  if (threads_running_.exchange(false, std::memory_order_acq_rel)) {
+    // Arc off and robot stopped first, by the supervisor; if it does not answer in time
+    // (wedged), from here.
+    stop_request_.store(true, std::memory_order_release);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(cfg_.stop_ack_timeout_s);
+    while (latched_.load(std::memory_order_acquire) == 0 && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    if (latched_.load(std::memory_order_acquire) == 0) {
+      react(SafetyFault::stop_requested, clock_.now_s(), steady_ns(), false);
+      if (latched_.load(std::memory_order_acquire) == 0) {  // the supervisor is stuck inside its reaction
+        (void)welder_.arc_off(clock_.now_s());
+        halt_.store(true, std::memory_order_release);
+        (void)robot_.stop(clock_.now_s());
+      }
+    }
+  }
   stop_.store(true, std::memory_order_release);
   for (std::thread& t : threads_) {
     if (t.joinable()) t.join();
   }
+}
+
+const char* FaultInfo::name() const {
+  return reason == SafetyFault::tracking_fault ? to_string(tracking) : to_string(reason);
+}
+
+std::string FaultInfo::detail() const {
+  std::string d = std::string(flag_of(reason)) + ": " + name();
+  if (reason == SafetyFault::heartbeat_missed) {
+    d += std::string(" (the ") + (supervisor_thread ? "supervisor" : to_string(thread)) + " thread)";
+  }
+  if (!by_supervisor) d += " [stopped from outside the supervisor]";
+  return d;
+}
+
+FaultInfo Pipeline::fault_info() const noexcept {
+  if (latched_.load(std::memory_order_acquire) == 0) return FaultInfo{};
+  return info_;
+}
+
+SafetyStatus Pipeline::safety() const noexcept {
+  SafetyStatus s;
+  s.arc_on = arc_on_.load(std::memory_order_acquire);
+  s.latched = fault_latched();
+  s.last_beat_s = sup_beat_.load(std::memory_order_acquire);
+  s.deviation_mm = dev_mm_.load(std::memory_order_relaxed);
+  s.deviation_deg = dev_deg_.load(std::memory_order_relaxed);
+  s.cycles = sup_cycles_.load(std::memory_order_relaxed);
+  return s;
+}
+
+std::vector<FlightRecord> Pipeline::flight_record() const {
+  // The supervisor no longer writes the ring once a reaction has latched (or it has stopped).
+  if (latched_.load(std::memory_order_acquire) == 0 && threads_running_.load(std::memory_order_acquire)) return {};
+  return logic_.flight_record();
+}
+
+bool Pipeline::last_seam_point(Vec3& out) const noexcept {
+  if (!have_seam_.load(std::memory_order_acquire)) return false;
+  for (int i = 0; i < 3; ++i) out[i] = seam_xyz_[i].load(std::memory_order_relaxed);
+  return true;
+}
+
+double Pipeline::last_latency_ms() const noexcept {
+  return static_cast<double>(last_latency_ns_.load(std::memory_order_relaxed)) * 1e-6;
+}
+
+double Pipeline::max_latency_ms() const noexcept {
+  return static_cast<double>(max_latency_ns_.load(std::memory_order_relaxed)) * 1e-6;
+}
+
+bool Pipeline::supervisor_alive(double now_s) const noexcept {
+  const double beat = sup_beat_.load(std::memory_order_acquire);
+  return beat < 0 || now_s - beat <= cfg_.supervisor.heartbeat_timeout_s;
+}
+
+bool Pipeline::emergency_stop(double now_s) noexcept {
+  if (latched_.load(std::memory_order_acquire) != 0 || supervisor_alive(now_s)) return false;
+  const bool was = reacting_.load(std::memory_order_acquire);
+  react(SafetyFault::heartbeat_missed, now_s, steady_ns(), false, true);
+  if (was || latched_.load(std::memory_order_acquire) == 0) {
+    // The supervisor is stuck inside its own reaction: do it again, without the record.
+    (void)welder_.arc_off(clock_.now_s());
+    halt_.store(true, std::memory_order_release);
+    (void)robot_.stop(clock_.now_s());
+    return false;
+  }
+  return true;
 }
 
 bool Pipeline::setup_rt(const char* name, const config::ThreadConfig& t) {
@@ -464,18 +572,37 @@ void Pipeline::external_fault(PipelineFault f) noexcept {
   external_fault_.compare_exchange_strong(expected, f, std::memory_order_acq_rel);
 }
 
+void Pipeline::beat(WatchedThread t) noexcept {
+  beats_[static_cast<std::size_t>(t)].store(clock_.now_s(), std::memory_order_release);
+}
+
+void Pipeline::maybe_stall(int thread) noexcept {
+  if (!cfg_.stall_until) return;
+  const double until = cfg_.stall_until(thread, clock_.now_s());
+  // In slices, so that stop() still ends a stalled thread.
+  while (clock_.now_s() < until && !stop_.load(std::memory_order_acquire)) {
+    clock_.sleep_until(std::min(until, clock_.now_s() + 0.05));
+  }
+}
+
 void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
   setup_rt("st-capture", cfg_.cell.realtime.capture);
   FramePool::Handle h = 0;
   bool held = false;
+  int errors_in_a_row = 0;
   while (!stop_.load(std::memory_order_acquire)) {
+    beat(WatchedThread::capture);
+    maybe_stall(static_cast<int>(WatchedThread::capture));
     if (!held) held = pool_.acquire(h);
     hal::Image8& dst = held ? pool_.frame(h).image : spare_;
     hal::FrameMeta meta;
     const double now = clock_.now_s();
     const hal::CameraStatus st = camera_.grab(now + cfg_.frame_timeout_s, dst, meta);
     if (st == hal::CameraStatus::ok) {
+      errors_in_a_row = 0;
+      camera_errors_.store(0, std::memory_order_relaxed);
+      last_frame_s_.store(clock_.now_s(), std::memory_order_release);
       frames_.fetch_add(1, std::memory_order_relaxed);
       if (held) {
         Frame& f = pool_.frame(h);
@@ -488,7 +615,11 @@ void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
     } else if (st == hal::CameraStatus::timeout) {
       grab_timeouts_.fetch_add(1, std::memory_order_relaxed);
     } else {
-      if (st == hal::CameraStatus::disconnected) external_fault(PipelineFault::camera_disconnected);
+      if (st == hal::CameraStatus::disconnected) {
+        camera_gone_.store(true, std::memory_order_release);
+        external_fault(PipelineFault::camera_disconnected);
+      }
+      camera_errors_.store(++errors_in_a_row, std::memory_order_release);
       grab_errors_.fetch_add(1, std::memory_order_relaxed);
       // Never spin: a failing camera is retried on the frame timeout.
       clock_.sleep_until(now + cfg_.frame_timeout_s);
@@ -503,11 +634,17 @@ void Pipeline::extraction_main(std::unique_ptr<ThreadBinding> b) {
   loop.start();
   std::uint64_t valid = 0, no_pose = 0;
   while (!stop_.load(std::memory_order_acquire)) {
+    beat(WatchedThread::extraction);
+    maybe_stall(static_cast<int>(WatchedThread::extraction));
     FramePool::Handle h = 0;
     while (pool_.next_ready(h)) {
       const SeamMsg m = extraction_.process(pool_.frame(h), poses_);
       pool_.release(h);
-      if (m.valid) frames_valid_.store(++valid, std::memory_order_relaxed);
+      if (m.valid) {
+        frames_valid_.store(++valid, std::memory_order_relaxed);
+        for (int i = 0; i < 3; ++i) seam_xyz_[i].store(m.point.p_mm[i], std::memory_order_relaxed);
+        have_seam_.store(true, std::memory_order_release);
+      }
       if (!m.has_pose && extraction_.last().valid) frames_no_pose_.store(++no_pose, std::memory_order_relaxed);
       (void)seam_q_.try_push(m);  // full: dropped and counted by the queue
     }
@@ -520,16 +657,17 @@ void Pipeline::planner_main(std::unique_ptr<ThreadBinding> b) {
   setup_rt("st-planner", cfg_.cell.realtime.planner);
   PeriodicLoop loop(clock_, cfg_.planner_poll_s);
   loop.start();
-  std::uint64_t points = 0;
   while (!stop_.load(std::memory_order_acquire)) {
+    beat(WatchedThread::planner);
+    maybe_stall(static_cast<int>(WatchedThread::planner));
     SeamMsg m;
     while (seam_q_.try_pop(m)) {
-      points += static_cast<std::uint64_t>(planner_.process(m, path_q_, m.proc_ns));
+      (void)planner_.process(m, path_q_, m.proc_ns);
+      invalid_run_.store(planner_.invalid_in_a_row(), std::memory_order_release);
       outliers_.store(planner_.pauta_stats().rejected, std::memory_order_relaxed);
       accepted_.store(planner_.pauta_stats().accepted, std::memory_order_relaxed);
       path_points_.store(planner_.path_stats().emitted, std::memory_order_relaxed);
     }
-    (void)points;
     loop.wait_next();
   }
 }
@@ -541,8 +679,10 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
   loop.start();
   hal::RobotState st;
   bool have = false;
-  std::uint64_t last_seq = 0, commands = 0, errors = 0;
+  std::uint64_t last_seq = 0, commands = 0, errors = 0, cycle = 0;
   while (!stop_.load(std::memory_order_acquire)) {
+    beat(WatchedThread::motion);
+    maybe_stall(static_cast<int>(WatchedThread::motion));
     const std::int64_t t0 = steady_ns();
     const double now = clock_.now_s();
     hal::RobotState cur;
@@ -557,14 +697,38 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
     }
     const PipelineFault ef = external_fault_.load(std::memory_order_acquire);
     if (ef != PipelineFault::none) motion_.set_fault(ef);
+    const bool halted = halt_.load(std::memory_order_acquire);
+    if (halted && latched_.load(std::memory_order_acquire) == 1) motion_.set_fault(PipelineFault::safety_stop);
     CycleSample sample;
     std::int64_t proc = -1;
-    const Twist cmd = motion_.cycle(now, have ? &st : nullptr, path_q_, sample, proc);
+    Twist cmd = motion_.cycle(now, have ? &st : nullptr, path_q_, sample, proc);
+    if (halted) {  // the supervisor has stopped the robot: zero from now on
+      cmd = Twist{};
+      sample.command = cmd;
+    }
     const hal::Twist out{cmd.linear_mm_s, cmd.angular_rad_s};
-    if (robot_.send_twist(out, now) != hal::CommandStatus::ok) command_errors_.store(++errors, std::memory_order_relaxed);
+    const hal::CommandStatus cs = robot_.send_twist(out, now);
+    if (cs != hal::CommandStatus::ok) command_errors_.store(++errors, std::memory_order_relaxed);
     commands_.store(++commands, std::memory_order_relaxed);
+    CommandSnapshot snap;
+    snap.t_s = now;
+    for (int i = 0; i < 3; ++i) {
+      snap.v[i] = out.linear_mm_s[i];
+      snap.w[i] = out.angular_rad_s[i];
+    }
+    snap.status = static_cast<std::uint8_t>(cs);
+    snap.state = static_cast<std::uint8_t>(motion_.state());
+    snap.buffer = static_cast<std::uint32_t>(std::min<std::size_t>(motion_.buffer().size(), 0xffffffffu));
+    snap.cycle = ++cycle;
+    snap.halted = halted;
+    command_slot_.write(snap);
     const std::int64_t t1 = steady_ns();
-    if (proc >= 0 && latency_ns_.size() < latency_ns_.capacity()) latency_ns_.push_back(proc + (t1 - t0));
+    if (proc >= 0) {
+      const std::int64_t lat = proc + (t1 - t0);
+      if (latency_ns_.size() < latency_ns_.capacity()) latency_ns_.push_back(lat);
+      last_latency_ns_.store(lat, std::memory_order_relaxed);
+      if (lat > max_latency_ns_.load(std::memory_order_relaxed)) max_latency_ns_.store(lat, std::memory_order_relaxed);
+    }
     buffer_refused_.store(motion_.buffer_refused(), std::memory_order_relaxed);
     fault_.store(motion_.fault(), std::memory_order_release);
     state_.store(motion_.state(), std::memory_order_release);
@@ -576,6 +740,117 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
     max_late_s_.store(loop.max_late_s(), std::memory_order_relaxed);
   }
   (void)robot_.stop(clock_.now_s());
+}
+
+static JobPhase phase_of(PipelineState s) {
+  switch (s) {
+    case PipelineState::idle: return JobPhase::idle;
+    case PipelineState::approach: return JobPhase::approach;
+    case PipelineState::tracking: return JobPhase::tracking;
+    case PipelineState::finishing: return JobPhase::finishing;
+    case PipelineState::finished: return JobPhase::finished;
+    case PipelineState::fault: return JobPhase::fault;
+  }
+  return JobPhase::idle;
+}
+
+void Pipeline::react(SafetyFault reason, double detected_s, std::int64_t detected_ns, bool by_supervisor,
+                     bool supervisor_thread) noexcept {
+  bool expected = false;
+  if (!reacting_.compare_exchange_strong(expected, true, std::memory_order_acq_rel)) return;
+  FaultInfo& i = info_;
+  i.reason = reason;
+  i.tracking = reason == SafetyFault::tracking_fault ? fault_.load(std::memory_order_acquire) : PipelineFault::none;
+  i.thread = by_supervisor ? logic_.missed_thread() : WatchedThread::capture;  // logic_ is the supervisor's
+  i.supervisor_thread = supervisor_thread;
+  i.detected_s = detected_s;
+  i.arc_was_on = arc_on_.load(std::memory_order_acquire);
+  i.by_supervisor = by_supervisor;
+  // 1. Arc off: first, always (idempotent; also when we never switched it on).
+  (void)welder_.arc_off(clock_.now_s());
+  i.arc_off_s = clock_.now_s();
+  i.arc_off_after_ms = static_cast<double>(steady_ns() - detected_ns) * 1e-6;
+  arc_on_.store(false, std::memory_order_release);
+  // 2. The robot: the motion thread sends zero from its next cycle; the backend's stop now.
+  halt_.store(true, std::memory_order_release);
+  (void)robot_.stop(clock_.now_s());
+  i.robot_stop_s = clock_.now_s();
+  i.robot_stop_after_ms = static_cast<double>(steady_ns() - detected_ns) * 1e-6;
+  // 3. Latch.
+  latched_.store(reason == SafetyFault::stop_requested ? 2 : 1, std::memory_order_release);
+}
+
+void Pipeline::supervisor_main(std::unique_ptr<ThreadBinding> b) {
+  b->enter();
+  setup_rt("st-supervisor", cfg_.cell.realtime.supervisor);
+  PeriodicLoop loop(clock_, cfg_.supervisor.period_s);
+  loop.start();
+  std::uint64_t cycles = 0, seen_cmd_gen = 0;
+  bool stop_confirmed = false;
+  while (!stop_.load(std::memory_order_acquire)) {
+    maybe_stall(static_cast<int>(WatchedThread::count));
+    const double now = clock_.now_s();
+    sup_beat_.store(now, std::memory_order_release);
+    sup_cycles_.store(++cycles, std::memory_order_relaxed);
+    CommandSnapshot cmd;
+    std::uint64_t gen = 0;
+    const bool have_cmd = command_slot_.read(cmd, gen);
+    if (latched_.load(std::memory_order_acquire) == 0) {
+      SupervisorInputs in;
+      in.now_s = now;
+      const PipelineState ps = state_.load(std::memory_order_acquire);
+      in.phase = phase_of(ps);
+      in.arc_on = arc_on_.load(std::memory_order_relaxed);
+      const double lf = last_frame_s_.load(std::memory_order_acquire);
+      in.have_frame = lf >= 0;
+      in.last_frame_s = lf;
+      in.camera_disconnected = camera_gone_.load(std::memory_order_acquire);
+      in.camera_errors_in_a_row = camera_errors_.load(std::memory_order_acquire);
+      in.invalid_in_a_row = invalid_run_.load(std::memory_order_acquire);
+      hal::RobotState rs;
+      in.have_state = robot_.latest_state(rs);
+      if (in.have_state) {
+        in.state_sequence = rs.sequence;
+        in.state_t_s = rs.t_s;
+        in.tool = rs.base_T_tool;
+      }
+      in.link_up = robot_.link() == hal::RobotLink::connected && (!in.have_state || rs.link == hal::RobotLink::connected);
+      if (have_cmd) {
+        in.have_command = true;
+        in.cmd_linear_mm_s = Vec3(cmd.v[0], cmd.v[1], cmd.v[2]);
+        in.cmd_angular_rad_s = Vec3(cmd.w[0], cmd.w[1], cmd.w[2]);
+        in.buffer_size = cmd.buffer;
+        if (gen != seen_cmd_gen) {
+          in.command_rejected = cmd.status == static_cast<std::uint8_t>(hal::CommandStatus::rejected);
+          in.command_link_down = cmd.status == static_cast<std::uint8_t>(hal::CommandStatus::link_down);
+          seen_cmd_gen = gen;
+        }
+      }
+      for (std::size_t t = 0; t < beats_.size(); ++t) in.beat_s[t] = beats_[t].load(std::memory_order_acquire);
+      in.welder_fault = welder_.state(now).arc == hal::ArcState::fault;
+      in.tracking_fault = ps == PipelineState::fault && fault_.load(std::memory_order_acquire) != PipelineFault::safety_stop;
+      const SafetyFault f = logic_.step(in);
+      const std::int64_t detected_ns = steady_ns();
+      dev_mm_.store(logic_.deviation_mm(), std::memory_order_relaxed);
+      dev_deg_.store(logic_.deviation_rad() * 57.29577951308232, std::memory_order_relaxed);
+      if (f != SafetyFault::none) {
+        react(f, now, detected_ns, true);
+      } else if (stop_request_.load(std::memory_order_acquire)) {
+        react(SafetyFault::stop_requested, now, detected_ns, true);
+      } else if (ps == PipelineState::tracking && !in.arc_on) {
+        if (welder_.arc_on(now) == hal::WelderCommandStatus::ok) arc_on_.store(true, std::memory_order_release);
+      } else if (ps == PipelineState::finished && in.arc_on) {
+        (void)welder_.arc_off(now);
+        arc_on_.store(false, std::memory_order_release);
+      }
+    } else if (!stop_confirmed && have_cmd && cmd.halted) {
+      // The motion thread has seen the halt and sends zero: the backend's stop once more,
+      // after the last command it may have sent before it saw the halt.
+      (void)robot_.stop(now);
+      stop_confirmed = true;
+    }
+    loop.wait_next();
+  }
 }
 
 PipelineMetrics Pipeline::metrics() const {

@@ -135,6 +135,11 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   if (!simcell) return false;
   hal::Camera& camera = simcell->camera();
   sim::SimRobot& robot = simcell->robot();
+  sim::SimWelder& welder = simcell->welder();
+  if (const hal::StartupStatus s = welder.connect(); !s) {
+    error = s.message;
+    return false;
+  }
   if (const hal::StartupStatus s = camera.open(hal::camera_settings(cell.camera)); !s) {
     error = s.message;
     return false;
@@ -149,6 +154,15 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   }
 
   PipelineConfig pc = PipelineConfig::from_cell(cell);
+  // The scenario's thread_stall faults: the pipeline's threads ask the fault script.
+  const sim::FaultSchedule& script = simcell->faults();
+  bool any_stall = false;
+  for (const sim::Fault& f : script.faults()) any_stall = any_stall || f.type == sim::FaultType::thread_stall;
+  if (any_stall) {
+    pc.stall_until = [&script](int thread, double now_s) {
+      return script.stalled_until(static_cast<sim::StallThread>(thread), now_s);
+    };
+  }
   if (opt.tweak) opt.tweak(pc);
   const TargetCurve truth(*simcell, pc.path.torch);
   rep.seam_length_mm = simcell->workpiece().curve().length();
@@ -166,7 +180,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
 
   std::unique_ptr<Pipeline> pipeline;
   try {
-    pipeline = std::make_unique<Pipeline>(pc, clock, camera, robot);
+    pipeline = std::make_unique<Pipeline>(pc, clock, camera, robot, welder);
   } catch (const std::exception& e) {
     error = std::string("pipeline: ") + e.what();
     return false;
@@ -183,11 +197,12 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   // The end of the run is decided by the evaluator (a participant), at a deterministic
   // point: the first cycle that is done (finished or fault) or past duration_s. What the
   // report says about the run is taken there, so a run is repeatable.
-  std::atomic<bool> ended{false};
+  std::atomic<bool> ended{false}, post_done{false};
   double end_t = 0;
   PipelineState end_state = PipelineState::idle;
   PipelineFault end_fault = PipelineFault::none;
   PipelineMetrics end_metrics;
+  double last_eval_t = -1;
   Accum err, ang;
   bool tracking_started = false;
   double s_first = 0, s_last = 0;
@@ -196,14 +211,27 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   bool have_prev = false;
   SpscQueue<CycleSample>& telemetry = pipeline->telemetry();
 
+  auto end_run = [&](double t, PipelineState st) {
+    end_t = t;
+    end_state = st;
+    end_fault = pipeline->fault();
+    end_metrics = pipeline->metrics();
+    rep.robot_speed_at_end_mm_s = robot.velocity().linear_mm_s.norm();
+    ended.store(true, std::memory_order_release);
+  };
+  // The arc as the welder reports it, once per control cycle.
+  auto watch_arc = [&](double t) {
+    if (last_eval_t >= 0 && welder.state(t).arc == hal::ArcState::on) {
+      if (rep.arc_on_s < 0) rep.arc_on_s = t;
+      rep.arc_burn_s += t - last_eval_t;
+    }
+    last_eval_t = t;
+  };
+
   auto evaluate = [&](const CycleSample& c) {
     if (ended.load(std::memory_order_relaxed)) return;
     if (c.state == PipelineState::finished || c.state == PipelineState::fault || c.t_s >= scenario.duration_s) {
-      end_t = c.t_s;
-      end_state = c.state;
-      end_fault = pipeline->fault();
-      end_metrics = pipeline->metrics();
-      ended.store(true, std::memory_order_release);
+      end_run(c.t_s, c.state);
     }
     const Twist& cmd = c.command;
     if (!cmd.linear_mm_s.allFinite() || !cmd.angular_rad_s.allFinite()) rep.commands_finite = false;
@@ -263,6 +291,29 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
     while (!eval_stop.load(std::memory_order_acquire) && !clock.stopped()) {
       CycleSample c;
       while (telemetry.try_pop(c)) evaluate(c);
+      const double t = clock.now_s();
+      if (ended.load(std::memory_order_relaxed) && !post_done.load(std::memory_order_relaxed) &&
+          end_state != PipelineState::fault && end_state != PipelineState::finished) {
+        post_done.store(true, std::memory_order_release);  // duration_exceeded: nothing to watch
+      } else if (ended.load(std::memory_order_relaxed) && !post_done.load(std::memory_order_relaxed)) {
+        // After the end: watch the robot come to a stop (and the arc stay off).
+        (void)robot.true_pose_now();
+        if (welder.state(t).arc == hal::ArcState::on && t - end_t > 0.02) rep.arc_on_at_end = true;
+        if (robot.velocity().linear_mm_s.norm() < 1e-3) {
+          rep.robot_stopped_after_ms = (t - end_t) * 1e3;
+          post_done.store(true, std::memory_order_release);
+        } else if (t - end_t > 1.0) {
+          post_done.store(true, std::memory_order_release);
+        }
+      }
+      if (!ended.load(std::memory_order_relaxed)) {
+        watch_arc(t);
+        // The supervisor latched in this cycle (it runs after the motion thread, before us):
+        // the run ends here even when the motion thread is the one that stalled.
+        // The daemon's main loop watches the supervisor itself; here the evaluator does.
+        (void)pipeline->emergency_stop(t);
+        if (pipeline->fault_latched()) end_run(t, PipelineState::fault);
+      }
       loop.wait_next();
     }
     CycleSample c;
@@ -271,7 +322,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   gate = LockstepClock::Reservation();  // release the gate: time may run
 
   // Observe (not a participant): wait until the pipeline is done or the duration ends.
-  while (!ended.load(std::memory_order_acquire) && !watchdog.tripped() && !clock.stopped()) {
+  while (!post_done.load(std::memory_order_acquire) && !watchdog.tripped() && !clock.stopped()) {
     clock.sleep_until(clock.now_s() + 0.05);
   }
   eval_stop.store(true, std::memory_order_release);
@@ -303,20 +354,34 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   rep.latency_p50_ms = percentile_ms(lat, 0.50);
   rep.latency_p99_ms = percentile_ms(lat, 0.99);
   rep.latency_max_ms = lat.empty() ? 0 : static_cast<double>(lat.back()) * 1e-6;
-  if (st == PipelineState::fault) rep.faults.emplace_back(to_string(end_fault));
+  const FaultInfo info = pipeline->fault_info();
+  const bool latched = info.reason != SafetyFault::none && info.reason != SafetyFault::stop_requested;
+  if (st == PipelineState::fault) rep.faults.emplace_back(latched ? info.name() : to_string(end_fault));
   if (!rep.watchdog_report.empty()) rep.faults.emplace_back("lockstep_stall");
   if (!done && rep.watchdog_report.empty()) rep.faults.emplace_back("duration_exceeded");
-  std::optional<double> cause_s;
+  const double detected = latched ? info.detected_s : end_t;
+  const sim::Fault* cause = nullptr;
   for (const sim::Fault& f : scenario.faults) {
-    if (f.at_s <= end_t && (!cause_s || f.at_s > *cause_s)) cause_s = f.at_s;
+    if (f.at_s <= detected && (cause == nullptr || f.at_s > cause->at_s)) cause = &f;
   }
-  for (const std::string& f : rep.faults) {
+  for (std::size_t k = 0; k < rep.faults.size(); ++k) {
     FaultRecord fr;
-    fr.type = f;
-    fr.at_s = end_t;
-    if (cause_s) fr.detected_after_ms = (end_t - *cause_s) * 1e3;
+    fr.type = rep.faults[k];
+    fr.detected_s = detected;
+    fr.at_s = detected;
+    if (cause != nullptr) {
+      fr.cause = sim::to_string(cause->type);
+      fr.at_s = cause->at_s;
+      fr.detected_after_ms = (detected - cause->at_s) * 1e3;
+    }
+    if (k == 0 && latched) {
+      fr.arc_off_after_ms = info.arc_off_after_ms;
+      fr.arc_was_on = info.arc_was_on;
+    }
     rep.fault_records.push_back(fr);
   }
+  const hal::WelderState ws_end = welder.state(clock.now_s());
+  if (ws_end.arc == hal::ArcState::on || ws_end.arc_requested) rep.arc_on_at_end = true;
   return true;
 }
 

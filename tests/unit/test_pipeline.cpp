@@ -161,9 +161,10 @@ INSTANTIATE_TEST_SUITE_P(PipelineAngles, PipelineTorch,
                                            TorchCase{"push_20_work_minus_15_pitch_20", 20, -15, 20}),
                          [](const auto& p) { return std::string(p.param.name); });
 
-TEST(PipelineFaults, CameraStallDeceleratesToAStopAndFaults) {
-  // The camera stalls for good at 8 s. The path goes stale, the torch decelerates within the
-  // limits and the run ends in FAULT (seam_lost).
+TEST(PipelineFaults, CameraStallStopsTheArcAndTheTorch) {
+  // The camera stalls for good at 8 s. The supervisor sees no frame for camera_timeout_ms
+  // (Flag_cam): arc off, zero commands, FAULT camera_timeout (docs/safety.md; the whole fault
+  // matrix is in test_safety.cpp).
   runtime::SimRunOptions opt;
   opt.keep_trace = true;
   sim::Scenario sc = scenario("v-groove-spatial.yaml");
@@ -177,11 +178,13 @@ TEST(PipelineFaults, CameraStallDeceleratesToAStopAndFaults) {
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.state, "FAULT");
   ASSERT_EQ(r.faults.size(), 1u);
-  EXPECT_EQ(r.faults[0], "seam_lost");
-  ASSERT_FALSE(r.trace.empty());
-  EXPECT_EQ(r.trace.back().speed_mm_s, 0.0);
+  EXPECT_EQ(r.faults[0], "camera_timeout");
+  // The run ends at the latch; the robot then comes to a stop on zero commands.
+  ASSERT_TRUE(r.robot_stopped_after_ms.has_value());
+  EXPECT_LT(*r.robot_stopped_after_ms, 500);
   EXPECT_GT(r.sim_time_s, 8.0);
-  EXPECT_LT(r.sim_time_s, 14.0);
+  EXPECT_LT(r.sim_time_s, 8.2);
+  EXPECT_FALSE(r.arc_on_at_end);
   EXPECT_GT(r.tracking_error_mm.n, 100u);
   // Tracking was good until the stall.
   EXPECT_LE(r.tracking_error_mm.max, 0.5);

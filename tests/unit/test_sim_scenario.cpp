@@ -312,7 +312,7 @@ TEST(SimScenarioErrors, UnknownJointAndFaultType) {
                "v_groove, fillet, lap, butt)");
   expect_error(replaced(kBase, "type: robot_deviation, mm: 5", "type: meteor"),
                "s.yaml:17: faults[1].type: unknown fault type 'meteor' (expected one of: "
-               "camera_stall, camera_disconnect, robot_deviation, robot_link_loss, arc_fault)");
+               "camera_stall, camera_disconnect, robot_deviation, robot_link_loss, arc_fault, camera_garbage, thread_stall)");
 }
 
 TEST(SimScenarioErrors, FaultElementErrors) {
@@ -518,7 +518,28 @@ TEST(SimScenarioDocs, TheKeyTableIsSound) {
   EXPECT_EQ(schema.min_items(*pts), 2u);
   EXPECT_EQ(schema.type_name(*pts), "list of [3 numbers]");
   EXPECT_THAT(schema.children_of("faults[]"),
-              ::testing::ElementsAre("at_s", "type", "duration_s", "mm"));
+              ::testing::ElementsAre("at_s", "type", "duration_s", "mm", "thread"));
+}
+
+TEST(SimScenario, ThreadStallNamesItsThread) {
+  const std::string base = replaced(kBase, "{at_s: 3, type: camera_stall, duration_s: 0.5}",
+                                    "{at_s: 3, type: thread_stall, thread: planner, duration_s: 0.5}");
+  const sim::ScenarioLoad ok = sim::parse_scenario(base, "s.yaml");
+  ASSERT_TRUE(ok.ok()) << (ok.errors.empty() ? "" : ok.errors[0].to_string());
+  const sim::FaultSchedule fs(ok.scenario->faults);
+  EXPECT_EQ(fs.stalled_until(sim::StallThread::planner, 2.9), 2.9);
+  EXPECT_DOUBLE_EQ(fs.stalled_until(sim::StallThread::planner, 3.1), 3.5);
+  EXPECT_EQ(fs.stalled_until(sim::StallThread::motion, 3.1), 3.1);
+  expect_error(replaced(base, ", thread: planner", ""),
+               "s.yaml:18: faults[2].thread: missing required key (expected one of: capture, extraction, planner, "
+               "motion, supervisor, required when type is thread_stall)");
+  expect_error(replaced(base, "thread: planner", "thread: welder"),
+               "s.yaml:18: faults[2].thread: unknown thread 'welder' (expected one of: capture, extraction, planner, "
+               "motion, supervisor)");
+  expect_error(replaced(kBase, "{at_s: 3, type: camera_stall, duration_s: 0.5}",
+                        "{at_s: 3, type: camera_stall, thread: motion}"),
+               "s.yaml:18: faults[2].thread: does not apply to fault type 'camera_stall' (expected it only with type "
+               "thread_stall)");
 }
 
 /// The scenario key tables live in docs/simulator.md.
@@ -591,6 +612,9 @@ TEST(SimScenarioDocs, EveryDocumentedKeyIsAccepted) {
   std::string text;
   std::size_t written = 0;
   for (const config::KeyDoc& k : sim::scenario_schema().keys()) {
+    // thread applies to thread_stall only, mm to robot_deviation only: thread is tested in
+    // SimScenario.ThreadStallNamesItsThread.
+    if (k.path == "faults[].thread") continue;
     std::string path = k.path;
     const bool element = path.rfind("faults[].", 0) == 0;
     if (element) path = path.substr(9);

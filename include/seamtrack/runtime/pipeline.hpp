@@ -29,13 +29,17 @@
 #include "seamtrack/hal/camera.hpp"
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/hal/robot.hpp"
+#include "seamtrack/hal/welder.hpp"
 #include "seamtrack/runtime/frame_pool.hpp"
 #include "seamtrack/runtime/latest_slot.hpp"
 #include "seamtrack/runtime/pose_history.hpp"
 #include "seamtrack/runtime/spsc_queue.hpp"
+#include "seamtrack/runtime/supervisor.hpp"
 
+#include <array>
 #include <atomic>
 #include <cstddef>
+#include <functional>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -73,8 +77,17 @@ struct PipelineConfig {
   double end_gap_mm = 4;              // ... spanning at least this much travel since the last valid one,
   double end_stripe_ratio = 0.5;      // ... each with a stripe shorter than this share of the usual
                                       // (the plates end: the stripe shortens and vanishes)
+  double shortening_stripe_ratio = 0.8; // invalid frames with a stripe shorter than this share of
+                                        // the usual may be the plates' end: the supervisor's
+                                        // safety.max_invalid_frames does not count them
   double dry_fault_s = 0.5;           // at a standstill on a dry / stale path this long before the end: fault
   std::size_t latency_samples = 1 << 16;  // frame -> command samples kept (preallocated)
+  SupervisorConfig supervisor;        // from the cell's safety section
+  double stop_ack_timeout_s = 0.2;    // stop(): how long the supervisor has to stop arc and robot
+  /// Fault injection (the simulated cell's scripted thread_stall): each thread asks once per
+  /// loop with its index (WatchedThread order, then 4 = the supervisor) and the clock time,
+  /// and sleeps until the time returned when it is later than now. Empty: never asked.
+  std::function<double(int thread, double now_s)> stall_until;
 
   /// Everything from the cell config: joint, extraction method, tracking (Pauta, path,
   /// torch angles), the velocity law (tracking and robot limits), camera buffers/timeout.
@@ -94,6 +107,9 @@ struct SeamMsg {
   double t_s = 0;              // frame time stamp
   bool valid = false;          // a seam point in the base frame
   bool has_pose = false;       // the robot pose at t_s was known
+  bool extracted = false;      // the extractor found the joint (valid needs a pose too)
+  bool unreadable = false;     // at least half of the columns were screened as corrupt (noise,
+                               // a white-out, a torn transfer): not a stripe that has ended
   SeamPoint point;             // base frame (valid only)
   Vec3 camera_mm = Vec3::Zero();  // camera origin at t_s (has_pose)
   double stripe_length_px = 0;    // total length of the stripe's segments (valid or not)
@@ -128,6 +144,7 @@ enum class PipelineFault : std::uint8_t {
   no_seam_found,     // approach_max_mm crept without a usable path
   seam_lost,         // stopped on a dry or stale path before the seam's end
   rt_setup_failed,   // realtime.policy enforce and a thread's set-up was refused
+  safety_stop,       // the supervisor stopped the job (its reason: Pipeline::fault_info())
 };
 const char* to_string(PipelineFault f);  // snake_case names as above
 
@@ -179,6 +196,9 @@ class PlannerStage {
   /// End of the seam now (the points ran out): flush Pauta and the path builder, send end.
   int finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
   bool ended() const noexcept { return ended_; }
+  /// Invalid frames in a row whose stripe was not shortening toward the seam's end (what the
+  /// supervisor's safety.max_invalid_frames is about).
+  int invalid_in_a_row() const noexcept { return invalid_all_; }
   const PautaStats& pauta_stats() const noexcept { return pauta_.stats(); }
   const PathBuilderStats& path_stats() const noexcept { return builder_.stats(); }
 
@@ -187,9 +207,10 @@ class PlannerStage {
   PautaFilter pauta_;
   PathBuilder builder_;
   int end_invalid_frames_;
-  double end_gap_mm_, end_stripe_ratio_;
+  double end_gap_mm_, end_stripe_ratio_, shortening_ratio_;
   bool have_valid_ = false, ended_ = false;
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
+  int invalid_all_ = 0;        // invalid frames in a row with a full stripe
   double stripe_px_ = 0;       // running mean of the stripe length of valid frames
   Vec3 last_valid_camera_ = Vec3::Zero();
 };
@@ -282,22 +303,90 @@ struct PipelineMetrics {
   std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
 };
 
+/// motion -> supervisor: the newest command sent, plain numbers (a seqlock slot).
+struct CommandSnapshot {
+  double t_s = 0;
+  double v[3] = {0, 0, 0}, w[3] = {0, 0, 0};
+  std::uint8_t status = 0;  // hal::CommandStatus
+  std::uint8_t state = 0;   // PipelineState
+  std::uint32_t buffer = 0;
+  std::uint64_t cycle = 0;
+  bool halted = false;      // the motion thread saw the halt and sent zero
+};
+
+/// What the supervisor latched (complete once Pipeline::fault_latched() is true).
+struct FaultInfo {
+  SafetyFault reason = SafetyFault::none;
+  PipelineFault tracking = PipelineFault::none;  // reason tracking_fault: the pipeline's own fault
+  WatchedThread thread = WatchedThread::capture; // reason heartbeat_missed: which thread
+  bool supervisor_thread = false;                // heartbeat_missed: it was the supervisor itself
+  double detected_s = 0;       // clock time of the supervisor cycle that saw it
+  double arc_off_s = 0;        // clock time the arc-off command was sent
+  double robot_stop_s = 0;     // clock time the robot's stop was sent
+  double arc_off_after_ms = 0; // steady-clock time from detection to arc_off() returned
+  double robot_stop_after_ms = 0;
+  bool arc_was_on = false;
+  bool by_supervisor = true;   // false: stop() had to do it (the supervisor did not answer)
+  /// The reason's name; for tracking_fault the pipeline's own (seam_lost, no_seam_found, ...).
+  const char* name() const;
+  /// "Flag_cam: camera_timeout", "other: heartbeat_missed (the planner thread)", ...
+  std::string detail() const;
+};
+
+/// The supervisor's view, for status reports (any thread).
+struct SafetyStatus {
+  bool arc_on = false;
+  bool latched = false;
+  double last_beat_s = -1;    // the supervisor's own heartbeat (clock)
+  double deviation_mm = 0, deviation_deg = 0;
+  std::uint64_t cycles = 0;
+};
+
 class Pipeline {
  public:
   /// Start-up: allocates everything. Throws std::invalid_argument on a bad configuration.
-  Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot);
+  /// The supervisor thread owns the welder (arc on when tracking, off at the end and first
+  /// on any fault) and the robot's stop.
+  Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
+           hal::Welder& welder);
   ~Pipeline();
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
 
-  /// Starts the four threads (binder.reserve() in order capture, extraction, planner,
-  /// motion). The camera must be open and started, the robot connected.
+  /// Starts the five threads (binder.reserve() in order capture, extraction, planner,
+  /// motion, supervisor). The camera must be open and started, the robot and the welder
+  /// connected.
   void start(ThreadBinder& binder);
-  /// Asks every thread to stop (they notice on their next wake-up), and joins them.
+  /// A clean stop: the supervisor switches the arc off and stops the robot (or, when it does
+  /// not answer within stop_ack_timeout_s, this thread does), then every thread is asked to
+  /// stop and joined. Bounded in time. Must not be called from a lockstep participant.
   void stop();
 
-  PipelineState state() const noexcept { return state_.load(std::memory_order_acquire); }
+  /// FAULT as soon as the supervisor latched, else the motion stage's state.
+  PipelineState state() const noexcept {
+    return fault_latched() ? PipelineState::fault : state_.load(std::memory_order_acquire);
+  }
   PipelineFault fault() const noexcept { return fault_.load(std::memory_order_acquire); }
+  /// The supervisor latched a fault (a clean stop is not a fault).
+  bool fault_latched() const noexcept { return latched_.load(std::memory_order_acquire) == 1; }
+  /// What was latched; meaningful when fault_latched().
+  FaultInfo fault_info() const noexcept;
+  SafetyStatus safety() const noexcept;
+  /// The supervisor's cycles before the latch, oldest first (complete once latched or
+  /// stopped; for the log).
+  std::vector<FlightRecord> flight_record() const;
+  /// The newest valid seam point in the base frame (false: none yet).
+  bool last_seam_point(Vec3& out) const noexcept;
+  /// Frame -> command processing time of the newest command that carried a new path point,
+  /// and the largest so far (ms; 0 before the first). Any thread.
+  double last_latency_ms() const noexcept;
+  double max_latency_ms() const noexcept;
+  /// The supervisor beat within safety.heartbeat_timeout_ms of now (or has not started yet).
+  bool supervisor_alive(double now_s) const noexcept;
+  /// The supervisor's supervisor (the daemon's main loop, the simulator's evaluator): when
+  /// supervisor_alive() is false, arc off and robot stop from the calling thread, latched as
+  /// heartbeat_missed of the supervisor. Returns true when this call latched it.
+  bool emergency_stop(double now_s) noexcept;
   bool done() const noexcept {
     const PipelineState s = state();
     return s == PipelineState::finished || s == PipelineState::fault;
@@ -316,13 +405,21 @@ class Pipeline {
   void extraction_main(std::unique_ptr<ThreadBinding> b);
   void planner_main(std::unique_ptr<ThreadBinding> b);
   void motion_main(std::unique_ptr<ThreadBinding> b);
+  void supervisor_main(std::unique_ptr<ThreadBinding> b);
   bool setup_rt(const char* name, const config::ThreadConfig& t);
   void external_fault(PipelineFault f) noexcept;
+  void beat(WatchedThread t) noexcept;
+  void maybe_stall(int thread) noexcept;
+  /// The reaction: arc off, halt and stop the robot, record. Returns the info written.
+  void react(SafetyFault reason, double detected_s, std::int64_t detected_ns, bool by_supervisor,
+             bool supervisor_thread = false) noexcept;
+
 
   PipelineConfig cfg_;
   hal::Clock& clock_;
   hal::Camera& camera_;
   hal::Robot& robot_;
+  hal::Welder& welder_;
   FramePool pool_;
   hal::Image8 spare_;  // grabbed into when the pool is exhausted (the frame is dropped)
   SpscQueue<SeamMsg> seam_q_;
@@ -343,6 +440,28 @@ class Pipeline {
       pool_exhausted_{0}, outliers_{0}, accepted_{0}, path_points_{0}, commands_{0}, command_errors_{0},
       overruns_{0}, skipped_{0}, buffer_refused_{0};
   std::atomic<double> max_late_s_{0};
+  // Health signals for the supervisor (each written by one thread).
+  std::array<std::atomic<double>, static_cast<std::size_t>(WatchedThread::count)> beats_{};
+  std::atomic<double> last_frame_s_{-1};
+  std::atomic<int> camera_errors_{0};
+  std::atomic<bool> camera_gone_{false};
+  std::atomic<int> invalid_run_{0};
+  LatestSlot<CommandSnapshot> command_slot_;
+  std::atomic<double> seam_xyz_[3] = {0, 0, 0};
+  std::atomic<bool> have_seam_{false};
+  // The supervisor.
+  SupervisorLogic logic_;
+  std::atomic<bool> halt_{false};        // motion: send zero twists only
+  std::atomic<bool> stop_request_{false};
+  std::atomic<int> latched_{0};          // 0 running, 1 fault latched, 2 clean stop done
+  std::atomic<bool> reacting_{false};    // one reaction only (supervisor or stop())
+  std::atomic<bool> arc_on_{false};
+  std::atomic<double> sup_beat_{-1};
+  std::atomic<std::int64_t> last_latency_ns_{0}, max_latency_ns_{0};
+  std::atomic<std::uint64_t> sup_cycles_{0};
+  std::atomic<double> dev_mm_{0}, dev_deg_{0};
+  FaultInfo info_;                       // written once by the reaction, before latched_
+  std::atomic<bool> threads_running_{false};
   std::vector<std::thread> threads_;
 };
 

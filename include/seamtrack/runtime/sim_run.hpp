@@ -48,16 +48,22 @@ struct SimTraceRow {
   double lookahead_mm = 0;
 };
 
-/// A fault that ended a run. at_s: simulated time the pipeline latched it; detected_after_ms:
-/// from the scenario's scripted fault that caused it (the latest one at or before at_s; empty
-/// when none was scripted: the pipeline found the fault itself, e.g. the seam lost);
-/// arc_off_after_ms: from detection to the arc off (empty: the arc was not on; the
-/// supervisor of issue 6 switches it).
+/// A fault that ended a run. type: what the supervisor latched (camera_timeout, ...; for the
+/// pipeline's own faults their name: seam_lost, ...). cause: the scenario's scripted fault
+/// that caused it (the latest one at or before the detection; empty when none was scripted:
+/// the pipeline found the fault itself). at_s: the cause's onset, or the detection time when
+/// there is no cause. detected_after_ms: from the cause's onset to the supervisor cycle that
+/// latched it (empty without a cause). arc_off_after_ms: from that detection to the arc-off
+/// command returned, measured on the steady clock (the CPU time of the reaction; empty when
+/// the supervisor did not latch, e.g. duration_exceeded). detected_s: simulated detection time.
 struct FaultRecord {
   std::string type;
+  std::string cause;
   double at_s = 0;
+  double detected_s = 0;
   std::optional<double> detected_after_ms;
   std::optional<double> arc_off_after_ms;
+  bool arc_was_on = false;
 };
 
 struct SimReport {
@@ -85,6 +91,14 @@ struct SimReport {
   std::vector<SimTraceRow> trace;        // keep_trace
   std::vector<Vec3> seam_mm, target_mm;  // the true seam and target curve every 1 mm (plots)
   std::string watchdog_report;           // non-empty when the lockstep watchdog stopped the run
+  // The arc, as the simulated welder saw it.
+  double arc_on_s = -1;          // first time the arc burned (-1: never)
+  double arc_burn_s = 0;         // total time it burned
+  bool arc_on_at_end = false;    // must be false whatever happened
+  /// After a latched fault or the end, the run goes on (up to 1 s of simulated time) until the
+  /// robot's true speed is below 0.001 mm/s: how long that took (empty: it did not stop).
+  std::optional<double> robot_stopped_after_ms;
+  double robot_speed_at_end_mm_s = 0;  // true speed when the run ended
 };
 
 /// Builds the simulated cell for `scenario` (the extractor's joint comes from the

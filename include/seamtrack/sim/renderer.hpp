@@ -134,6 +134,9 @@ class StripeRenderer {
   void project_truth(const Stripe& stripe, const Transform& base_T_camera,
                      std::uint64_t frame_index, FrameTruth& truth) const;
 
+  /// Overwrites `out` (the sensor size) with a garbage frame (the corrupt-frame noise kind).
+  void garbage_frame(std::uint64_t frame_index, hal::Image8& out) { corrupt_frame(CorruptKind::noise, frame_index, out); }
+
  private:
   struct Sample {
     float u, v, amp, arc;

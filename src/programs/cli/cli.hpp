@@ -10,8 +10,8 @@ namespace seamtrack::cli {
 
 using Run = std::function<int()>;
 
-/// Exit codes shared by the subcommands.
-enum Exit : int { kOk = 0, kFailed = 1, kBadInput = 2, kFault = 3 };
+/// Exit codes shared by the subcommands (kNoDaemon: `ctl` found no daemon to talk to).
+enum Exit : int { kOk = 0, kFailed = 1, kBadInput = 2, kFault = 3, kNoDaemon = 4 };
 
 Run add_check_config(CLI::App& app);
 Run add_triangulate(CLI::App& app);
@@ -19,5 +19,6 @@ Run add_render(CLI::App& app);
 Run add_extract(CLI::App& app);
 Run add_sim(CLI::App& app);
 Run add_calib(CLI::App& app);
+Run add_ctl(CLI::App& app);
 
 }  // namespace seamtrack::cli

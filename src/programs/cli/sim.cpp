@@ -141,7 +141,18 @@ int run(const Args& a) {
         rep.tracking_error_mm.mean, rep.tracking_error_mm.max, rep.tracking_error_mm.rmse,
         rep.orientation_error_deg.mean, rep.orientation_error_deg.max, rep.tracked_length_mm, rep.seam_length_mm,
         rep.latency_p50_ms, rep.latency_p99_ms);
-    for (const std::string& f : rep.faults) std::cout << "fault: " << f << '\n';
+    for (const runtime::FaultRecord& f : rep.fault_records) {
+      std::cout << "fault: " << f.type;
+      if (!f.cause.empty()) std::cout << fmt::format(" (scripted {} at {:.3f} s)", f.cause, f.at_s);
+      std::cout << fmt::format(" latched at {:.3f} s", f.detected_s);
+      if (f.detected_after_ms) std::cout << fmt::format(", detected after {:.1f} ms", *f.detected_after_ms);
+      if (f.arc_off_after_ms) std::cout << fmt::format(", arc-off command {:.4f} ms after detection", *f.arc_off_after_ms);
+      std::cout << '\n';
+    }
+    std::cout << fmt::format("arc: {}; burned {:.2f} s; {} at the end", rep.arc_on_s >= 0 ? fmt::format("on at {:.3f} s", rep.arc_on_s) : std::string("never on"),
+                             rep.arc_burn_s, rep.arc_on_at_end ? "ON" : "off");
+    if (rep.robot_stopped_after_ms) std::cout << fmt::format("; robot stopped {:.0f} ms after the end", *rep.robot_stopped_after_ms);
+    std::cout << '\n';
   } else {
     nlohmann::ordered_json j;
     j["completed"] = rep.completed;
@@ -171,9 +182,19 @@ int run(const Args& a) {
       fo["at_s"] = r4(f.at_s);
       fo["detected_after_ms"] = f.detected_after_ms ? nlohmann::ordered_json(r4(*f.detected_after_ms)) : nullptr;
       fo["arc_off_after_ms"] = f.arc_off_after_ms ? nlohmann::ordered_json(r4(*f.arc_off_after_ms)) : nullptr;
+      fo["cause"] = f.cause.empty() ? nullptr : nlohmann::ordered_json(f.cause);
+      fo["detected_s"] = r4(f.detected_s);
+      fo["arc_was_on"] = f.arc_was_on;
       faults.push_back(fo);
     }
     j["faults"] = faults;
+    nlohmann::ordered_json arc;
+    arc["on_s"] = rep.arc_on_s >= 0 ? nlohmann::ordered_json(r4(rep.arc_on_s)) : nullptr;
+    arc["burn_s"] = r4(rep.arc_burn_s);
+    arc["on_at_end"] = rep.arc_on_at_end;
+    j["arc"] = arc;
+    j["robot_stopped_after_ms"] =
+        rep.robot_stopped_after_ms ? nlohmann::ordered_json(r4(*rep.robot_stopped_after_ms)) : nullptr;
     std::cout << j.dump() << std::endl;
   }
   return rc;
