@@ -87,7 +87,10 @@ welder:
     arc_off_delay_ms: 10
 
 safety:
-  camera_timeout_ms: 100
+  # 7.5 frame periods: this cell runs on development machines without real-time rights
+  # (realtime.policy warn), where a busy CPU can hold the capture thread back by 100 ms. A real
+  # cell with SCHED_FIFO threads uses about 3 frame periods (config/example-aravis-tcp.yaml).
+  camera_timeout_ms: 250
   max_invalid_frames: 10
   max_deviation_mm: 5
   max_deviation_deg: 5

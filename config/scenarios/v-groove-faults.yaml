@@ -1,14 +1,17 @@
-# The issue's example: a V-groove with a camera stall at 8 s and a 5 mm robot deviation at
-# 12 s. The supervisor must turn the arc off at the first one.
+# The issue's example: the default spatial V-groove (v-groove-spatial.yaml: the cell's 10 mm
+# plate) with a camera stall at 8 s and a 5 mm robot deviation at 12 s. The torch tracks with
+# the arc on from about 6 s; the supervisor sees no frame for camera_timeout_ms and turns the
+# arc off and stops the robot at the first fault (FAULT camera_timeout, docs/safety.md).
+#   seamtrack sim --config config/sim-cell.yaml --scenario config/scenarios/v-groove-faults.yaml --json
 seed: 7
 duration_s: 20
 workpiece:
   joint: v_groove
   groove_angle_deg: 60
-  root_gap_mm: 0.5
-  thickness_mm: 5
+  root_gap_mm: 1.0
+  thickness_mm: 10
   seam:
-    points_mm: [[400, -100, 200], [450, 0, 210], [420, 100, 230], [400, 150, 240]]
+    points_mm: [[400, -100, 200], [425, -30, 204], [440, 40, 212], [430, 100, 220]]
 imaging:
   spatter: 0.3
   arc_glare: 0.3

@@ -263,7 +263,7 @@ Schema build_schema() {
   t.map("safety", "Supervisor limits (MULTI §2.2 (3)): any trip stops the arc and the robot.")
       .def_note("defaults");
   t.number("safety.camera_timeout_ms", "ms", 5, 5000,
-           "Flag_cam when no valid frame arrives for this long; longer than one frame period.")
+           "Flag_cam when no frame arrives for this long (invalid frames: max_invalid_frames); longer than one frame period.")
       .def("100");
   t.integer("safety.max_invalid_frames", "", 1, 10000,
             "Flag_cam after this many invalid frames in a row.")

@@ -136,16 +136,21 @@ class Daemon {
           notify("WATCHDOG=1");
           last_ping = now;
         }
-        const std::string st = status_line();
-        if (st != last_status || now >= next_status) {
-          notify("STATUS=" + st);
-          last_status = st;
+        // STATUS= at once when the state, the arc or the fault changes, else once a second.
+        const std::string key = status_key();
+        if (key != last_status || now >= next_status) {
+          notify("STATUS=" + status_line());
+          last_status = key;
           next_status = now + 1;
         }
         if (job_running() && opt_.status_log_s > 0 && now >= next_log) {
-          spdlog::info("{}", st);
+          spdlog::info("{}", status_line());
           next_log = now + opt_.status_log_s;
         }
+      }
+      if (job_started_) {
+        next_log = mono_s() + opt_.status_log_s;
+        job_started_ = false;
       }
       if (done && opt_.once) break;
     }
@@ -239,6 +244,7 @@ class Daemon {
     job->last = job->pipeline->state();
     job_ = std::move(job);
     job_start_ = mono_s();
+    job_started_ = true;
     last_fault_.clear();
     last_fault_detail_.clear();
     ended_state_.clear();
@@ -367,6 +373,12 @@ class Daemon {
   std::string state_name() const {
     if (job_) return to_string(job_->pipeline->state());
     return ended_state_.empty() ? "IDLE" : ended_state_;
+  }
+
+  std::string status_key() const {
+    if (!job_) return state_name();
+    const Pipeline& p = *job_->pipeline;
+    return state_name() + (p.safety().arc_on ? " on" : " off") + (p.fault_latched() ? " fault" : "");
   }
 
   std::string status_line() const {
@@ -502,6 +514,7 @@ class Daemon {
   Request pending_ = Request::none;
   std::optional<std::string> answer_;
   bool reload_noted_ = false;
+  bool job_started_ = false;  // the main loop restarts its progress log
 };
 
 }  // namespace

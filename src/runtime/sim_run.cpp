@@ -381,7 +381,9 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
     rep.fault_records.push_back(fr);
   }
   const hal::WelderState ws_end = welder.state(clock.now_s());
-  if (ws_end.arc == hal::ArcState::on || ws_end.arc_requested) rep.arc_on_at_end = true;
+  // What was commanded last (the simulated arc takes arc_off_delay to die out, and time
+  // stops with the pipeline's threads).
+  if (ws_end.arc_requested) rep.arc_on_at_end = true;
   return true;
 }
 

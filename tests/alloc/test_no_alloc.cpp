@@ -4,6 +4,7 @@
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/runtime/supervisor.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "test_support.hpp"
 
@@ -118,4 +119,33 @@ TEST(NoAlloc, SimulatedCameraAndExtractionInSteadyState) {
     // the seam start (docs/extraction.md, known limits); none of them wrongly.
     EXPECT_GE(valid, 30) << config::to_string(joint);
   }
+}
+
+TEST(NoAlloc, SupervisorStepInSteadyStateAndAtAFault) {
+  if (!SEAMTRACK_ALLOC_COUNTING) GTEST_SKIP() << "allocation counting is off under sanitizers";
+  runtime::SupervisorConfig c = runtime::SupervisorConfig::from_cell(sim_cell());
+  runtime::SupervisorLogic s(c);  // the flight recorder is allocated here
+  runtime::SupervisorInputs in;
+  in.phase = runtime::JobPhase::tracking;
+  in.have_frame = in.have_state = in.have_command = true;
+  in.cmd_linear_mm_s = Vec3(8, 0, 0);
+  long allocs = 0;
+  int faults = 0;
+  {
+    Armed armed;
+    // More cycles than the flight recorder holds (it wraps), then a deviation.
+    for (int k = 0; k < 6000; ++k) {
+      const double t = 0.004 * k;
+      in.now_s = t;
+      in.last_frame_s = t;
+      in.state_t_s = t;
+      in.state_sequence = static_cast<std::uint64_t>(k + 1);
+      in.tool.translation() = Vec3(8 * t, k == 5999 ? 20.0 : 0.0, 0);
+      for (double& b : in.beat_s) b = t;
+      faults += s.step(in) != runtime::SafetyFault::none ? 1 : 0;
+    }
+    allocs = armed.count();
+  }
+  EXPECT_EQ(allocs, 0) << "heap allocations in supervisor cycles";
+  EXPECT_EQ(faults, 1);
 }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# seamtrack sim: the JSON contract of issue 5 (last stdout line), the exit codes (0 completed,
-# 3 fault, 2 bad input), --trace and --plot.
+# seamtrack sim: the JSON contract of issues 5 and 6 (last stdout line), the exit codes (0
+# completed, 3 fault, 2 bad input), --trace and --plot.
 set -u
 bin=$1; src=$2
 . "$src/tests/programs/lib.bash"
@@ -32,18 +32,27 @@ lines = [l for l in open(path).read().splitlines() if l.strip()]
 assert lines, "no output"
 j = json.loads(lines[-1])
 keys = ["completed", "state", "sim_time_s", "frames", "frames_valid", "outliers_rejected", "queue_drops",
-        "tracking_error_mm", "orientation_error_deg", "seam_length_mm", "tracked_length_mm", "latency_ms", "faults"]
+        "tracking_error_mm", "orientation_error_deg", "seam_length_mm", "tracked_length_mm", "latency_ms", "faults",
+        "arc", "robot_stopped_after_ms"]
 assert list(j.keys()) == keys, list(j.keys())
+assert list(j["arc"].keys()) == ["on_s", "burn_s", "on_at_end"], j["arc"]
+assert j["arc"]["on_at_end"] is False, j["arc"]
+# The robot comes to a stop after the end (FINISHED or FAULT), within 1 s.
+assert isinstance(j["robot_stopped_after_ms"], (int, float)) and 0 <= j["robot_stopped_after_ms"] < 1000, j
 assert j["completed"] is (completed == "true"), j
 assert j["state"] == state, j
 assert [f["type"] for f in j["faults"]] == json.loads(faults), j
 for f in j["faults"]:
-    assert list(f.keys()) == ["type", "at_s", "detected_after_ms", "arc_off_after_ms"], f
-    assert isinstance(f["at_s"], (int, float)) and abs(f["at_s"] - j["sim_time_s"]) < 1e-6, f
-    # A scripted fault (the stall at 4 s) was detected within 3 s (the path going stale; the
-    # supervisor of issue 6 detects a stalled camera directly); no arc was on to switch off.
-    assert isinstance(f["detected_after_ms"], (int, float)) and 0 < f["detected_after_ms"] < 3000, f
-    assert f["arc_off_after_ms"] is None, f
+    assert list(f.keys()) == ["type", "at_s", "detected_after_ms", "arc_off_after_ms", "cause", "detected_s",
+                              "arc_was_on"], f
+    # The scripted stall at 4 s (the onset is at_s), latched by the supervisor within
+    # safety.camera_timeout_ms (250) + one control period; the arc-off command within 1 ms of
+    # the detection (the torch was still approaching: the arc was not on).
+    assert f["cause"] == "camera_stall" and f["at_s"] == 4.0, f
+    assert abs(f["detected_s"] - j["sim_time_s"]) < 1e-6, f
+    assert isinstance(f["detected_after_ms"], (int, float)) and 0 < f["detected_after_ms"] <= 254, f
+    assert isinstance(f["arc_off_after_ms"], (int, float)) and 0 <= f["arc_off_after_ms"] < 1, f
+    assert f["arc_was_on"] is False, f
 for k in ["frames", "frames_valid", "outliers_rejected", "queue_drops"]:
     assert isinstance(j[k], int) and j[k] >= 0, (k, j[k])
 assert j["frames"] > 0 and j["frames_valid"] <= j["frames"], j
@@ -84,10 +93,11 @@ PY
 expect_exit 0 "sim (text)" "$bin/seamtrack" sim --config "$cfg" --scenario "$work/short.yaml"
 expect_line "$out" "^FINISHED after [0-9.]+ s simulated" "text summary"
 
-# A camera that stalls for good: the torch stops, exit 3, the fault is named.
+# A camera that stalls for good: the supervisor stops the torch (Flag_cam), exit 3, the fault
+# is named.
 sed 's/^faults: \[\]/faults:\n  - {at_s: 4.0, type: camera_stall}/' "$work/short.yaml" > "$work/stall.yaml"
 expect_exit 3 "sim camera stall" "$bin/seamtrack" sim --config "$cfg" --scenario "$work/stall.yaml" --json
-check_json "$out" "sim camera stall" false FAULT '["seam_lost"]'
+check_json "$out" "sim camera stall" false FAULT '["camera_timeout"]'
 
 # Bad input: exit 2 with file:line: key: message.
 printf 'seed: 1\nworkpiece:\n  joint: zigzag\n  seam:\n    points_mm: [[0, 0, 0]]\n' > "$work/bad.yaml"

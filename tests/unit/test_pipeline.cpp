@@ -183,7 +183,7 @@ TEST(PipelineFaults, CameraStallStopsTheArcAndTheTorch) {
   ASSERT_TRUE(r.robot_stopped_after_ms.has_value());
   EXPECT_LT(*r.robot_stopped_after_ms, 500);
   EXPECT_GT(r.sim_time_s, 8.0);
-  EXPECT_LT(r.sim_time_s, 8.2);
+  EXPECT_LT(r.sim_time_s, 8.0 + test::sim_cell().safety.camera_timeout_s + 0.01);
   EXPECT_FALSE(r.arc_on_at_end);
   EXPECT_GT(r.tracking_error_mm.n, 100u);
   // Tracking was good until the stall.

@@ -349,18 +349,20 @@ void expect_safe_fault(const runtime::SimReport& r, const std::string& type, dou
 }
 
 constexpr double kPeriodMs = 4;  // the control (and supervisor) period at 250 Hz
+double camera_timeout_ms() { return test::sim_cell().safety.camera_timeout_s * 1e3; }
+double frame_timeout_ms() { return test::sim_cell().camera.frame_timeout_s * 1e3; }
 
 TEST(PipelineSafety, CameraStallWithinTheTimeoutAndOnePeriod) {
   const auto r = run_with(fault(sim::FaultType::camera_stall));
   print("camera_stall", r);
-  expect_safe_fault(r, "camera_timeout", 100 + kPeriodMs);
+  expect_safe_fault(r, "camera_timeout", camera_timeout_ms() + kPeriodMs);
   EXPECT_EQ(r.fault_records[0].cause, "camera_stall");
 }
 
 TEST(PipelineSafety, CameraDisconnect) {
   const auto r = run_with(fault(sim::FaultType::camera_disconnect));
   print("camera_disconnect", r);
-  expect_safe_fault(r, "camera_disconnected", 200 + kPeriodMs);  // seen at the next grab (frame timeout 200 ms)
+  expect_safe_fault(r, "camera_disconnected", frame_timeout_ms() + kPeriodMs);  // seen at the next grab
 }
 
 TEST(PipelineSafety, TooManyInvalidFrames) {
@@ -407,7 +409,7 @@ TEST(PipelineSafety, StalledPipelineThreads) {
   f.thread = sim::StallThread::capture;
   const auto r = run_with(f);
   print("thread_stall capture", r);
-  expect_safe_fault(r, "camera_timeout", 200 + 100 + kPeriodMs);
+  expect_safe_fault(r, "camera_timeout", frame_timeout_ms() + camera_timeout_ms() + kPeriodMs);
 }
 
 TEST(PipelineSafety, AWedgedSupervisorIsCaughtFromOutside) {

@@ -133,10 +133,10 @@ TEST(SimScenarioLoad, TheFaultExampleHasItsValuesInInternalUnits) {
   EXPECT_DOUBLE_EQ(s.duration_s, 20);
   EXPECT_EQ(s.workpiece.joint, config::JointType::v_groove);
   EXPECT_NEAR(s.workpiece.groove_angle_rad, 60 * kDeg, 1e-12);
-  EXPECT_DOUBLE_EQ(s.workpiece.root_gap_mm, 0.5);
-  EXPECT_DOUBLE_EQ(s.workpiece.thickness_mm, 5);
+  EXPECT_DOUBLE_EQ(s.workpiece.root_gap_mm, 1.0);
+  EXPECT_DOUBLE_EQ(s.workpiece.thickness_mm, 10);
   ASSERT_EQ(s.workpiece.seam_points_mm.size(), 4u);
-  EXPECT_EQ(s.workpiece.seam_points_mm[1], Vec3(450, 0, 210));
+  EXPECT_EQ(s.workpiece.seam_points_mm[1], Vec3(425, -30, 204));
   EXPECT_EQ(s.robot.start_offset_mm, Vec3(0, 2, 1));
   ASSERT_EQ(s.faults.size(), 2u);
   EXPECT_EQ(s.faults[0].type, FaultType::camera_stall);

@@ -30,6 +30,10 @@ enum class CommandStatus : std::uint8_t {
 };
 const char* to_string(CommandStatus s);
 
+/// Threads: the motion thread calls latest_state() and send_twist() every control cycle; the
+/// supervisor thread calls latest_state(), link() and stop() on its own (it must be able to
+/// stop the robot when the motion thread is stuck). Backends make these four calls safe to
+/// use from two threads at once, without blocking either for long (docs/safety.md).
 class Robot {
  public:
   virtual ~Robot() = default;

@@ -19,6 +19,9 @@ struct WelderState {
 
 enum class WelderCommandStatus : std::uint8_t { ok, failed, link_down };
 
+/// Threads: only the supervisor thread switches the arc and reads its state (the daemon's main
+/// loop may call arc_off() too, when the supervisor itself is stuck). arc_off() is idempotent
+/// and is the first thing sent on any fault (docs/safety.md).
 class Welder {
  public:
   virtual ~Welder() = default;
