@@ -69,4 +69,13 @@ double FaultSchedule::stalled_until(StallThread thread, double t_s) const {
   return until;
 }
 
+std::function<double(int, double)> FaultSchedule::stall_hook() const {
+  for (const Fault& f : faults_) {
+    if (f.type == FaultType::thread_stall) {
+      return [this](int thread, double now_s) { return stalled_until(static_cast<StallThread>(thread), now_s); };
+    }
+  }
+  return {};
+}
+
 }  // namespace seamtrack::sim

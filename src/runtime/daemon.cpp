@@ -223,15 +223,7 @@ class Daemon {
     PipelineConfig pc = PipelineConfig::from_cell(cell_);
     // The simulated cell's scripted thread_stall faults (the fault matrix, the watchdog test).
     if (cell_.camera.backend == config::CameraBackend::sim && job->dev.owner) {
-      const auto* simcell = static_cast<const sim::SimCell*>(job->dev.owner.get());
-      const sim::FaultSchedule& script = simcell->faults();
-      bool any = false;
-      for (const sim::Fault& f : script.faults()) any = any || f.type == sim::FaultType::thread_stall;
-      if (any) {
-        pc.stall_until = [&script](int thread, double now_s) {
-          return script.stalled_until(static_cast<sim::StallThread>(thread), now_s);
-        };
-      }
+      pc.stall_until = static_cast<const sim::SimCell*>(job->dev.owner.get())->faults().stall_hook();
     }
     try {
       job->pipeline = std::make_unique<Pipeline>(pc, job->clock, *d.camera, *d.robot, *d.welder);

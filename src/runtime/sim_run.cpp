@@ -155,14 +155,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
 
   PipelineConfig pc = PipelineConfig::from_cell(cell);
   // The scenario's thread_stall faults: the pipeline's threads ask the fault script.
-  const sim::FaultSchedule& script = simcell->faults();
-  bool any_stall = false;
-  for (const sim::Fault& f : script.faults()) any_stall = any_stall || f.type == sim::FaultType::thread_stall;
-  if (any_stall) {
-    pc.stall_until = [&script](int thread, double now_s) {
-      return script.stalled_until(static_cast<sim::StallThread>(thread), now_s);
-    };
-  }
+  pc.stall_until = simcell->faults().stall_hook();
   if (opt.tweak) opt.tweak(pc);
   const TargetCurve truth(*simcell, pc.path.torch);
   rep.seam_length_mm = simcell->workpiece().curve().length();

@@ -12,16 +12,7 @@ if ! ldd "$bin/seamtrackd" 2>/dev/null | grep -q libsystemd; then
   echo "ok"
   exit 0
 fi
-cell="$work/cell.yaml"
-sock="$work/ctl.sock"
-# safety.camera_timeout_ms is raised from 100 to 500 ms in the copy: on a loaded machine
-# (parallel tests, a sanitizer build, a compile next to them) the capture thread, which runs
-# at normal priority here, was seen starved for over 100 ms, latching a camera_timeout that
-# is not what these tests are about; a stalled camera is still caught (0.5 s after it stops).
-sed -e "s|^  socket_path: .*|  socket_path: $sock|" -e "s|^  camera_timeout_ms: .*|  camera_timeout_ms: 500|" \
-  "$src/config/sim-cell.yaml" > "$cell"
-grep -q "^  camera_timeout_ms: 500\$" "$cell" || fail "the config copy has no safety.camera_timeout_ms 500"
-grep -q "^  socket_path: $sock\$" "$cell" || fail "the config copy has no control.socket_path in \$work"
+. "$src/tests/programs/daemon_lib.bash"
 log="$work/daemon.log"
 notes="$work/notify.txt"
 # show: what the listener got (STATUS lines counted, not shown) and the log (flight lines counted).
@@ -31,36 +22,10 @@ show() {
   grep -vE "\] flight [0-9]" "$log" | sed 's/^/  log: /' >&2
   echo "  log: ... and $(grep -cE "\] flight [0-9]" "$log") flight recorder lines" >&2
 }
-pid= tpid= lpid=
-stop_all() {
-  [ -n "$pid" ] && kill -KILL "$pid" 2>/dev/null
-  [ -n "$tpid" ] && { kill -KILL "$tpid" 2>/dev/null; wait "$tpid" 2>/dev/null; }
-  [ -n "$lpid" ] && { kill "$lpid" 2>/dev/null; wait "$lpid" 2>/dev/null; }
-  pid= tpid= lpid=
-}
-trap 'stop_all; rm -rf "$out" "$err" "$work"' EXIT
 
 # The short straight V-groove of daemon.sh (TRACKING from ~6 s); the supervisor thread stops
 # for good at 8 s.
-cat > "$work/wedge.yaml" <<'YAML'
-seed: 4
-duration_s: 60
-workpiece:
-  joint: v_groove
-  groove_angle_deg: 60
-  root_gap_mm: 0.5
-  thickness_mm: 10
-  seam:
-    points_mm: [[400, -120, 200], [400, -10, 200]]
-imaging:
-  spatter: 0.1
-  arc_glare: 0.1
-  pixel_noise: 2
-robot:
-  start_offset_mm: [0, 1, 0]
-faults:
-  - {at_s: 8, type: thread_stall, thread: supervisor}
-YAML
+with_fault "{at_s: 8, type: thread_stall, thread: supervisor}" > "$work/wedge.yaml"
 
 nsock="$work/notify.sock"
 timeout 40 /usr/bin/python3 "$src/tests/programs/notify_listener.py" "$nsock" "$notes" 30 & lpid=$!

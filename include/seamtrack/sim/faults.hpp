@@ -1,6 +1,7 @@
 #pragma once
 // Scripted faults of the simulated cell, by simulated time.
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace seamtrack::sim {
@@ -40,6 +41,10 @@ class FaultSchedule {
   const Fault* active(FaultType type, double t_s) const;
   /// thread_stall: until when `thread` must not run, at t (<= t_s: it runs; +inf: for good).
   double stalled_until(StallThread thread, double t_s) const;
+  /// The pipeline's stall hook (PipelineConfig::stall_until) for this script: asks
+  /// stalled_until() with the thread's index (StallThread order); empty when the script has
+  /// no thread_stall. The schedule must outlive the function.
+  std::function<double(int, double)> stall_hook() const;
 
  private:
   std::vector<Fault> faults_;
