@@ -838,7 +838,11 @@ void Pipeline::supervisor_main(std::unique_ptr<ThreadBinding> b) {
       } else if (stop_request_.load(std::memory_order_acquire)) {
         react(SafetyFault::stop_requested, now, detected_ns, true);
       } else if (ps == PipelineState::tracking && !in.arc_on) {
-        if (welder_.arc_on(now) == hal::WelderCommandStatus::ok) arc_on_.store(true, std::memory_order_release);
+        if (welder_.arc_on(now) == hal::WelderCommandStatus::ok) {
+          arc_on_.store(true, std::memory_order_release);
+        } else {
+          react(SafetyFault::welder_fault, now, steady_ns(), true);  // the welder refused: stop
+        }
       } else if (ps == PipelineState::finished && in.arc_on) {
         (void)welder_.arc_off(now);
         arc_on_.store(false, std::memory_order_release);
