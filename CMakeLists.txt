@@ -17,6 +17,7 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 option(SEAMTRACK_WERROR "Treat warnings as errors" ON)
 option(SEAMTRACK_BUILD_TESTS "Build the tests" ON)
 option(SEAMTRACK_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(SEAMTRACK_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only; see tools/fuzz)" OFF)
 set(SEAMTRACK_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
 
 # Warnings for our own targets only (third-party headers come in as SYSTEM through
@@ -85,6 +86,17 @@ endif()
 # ---- HAL backends: one library each, built when its dependency is found ----
 set(SEAMTRACK_BACKEND_SUMMARY "")
 add_subdirectory(hal)
+# The real backends the runtime's factory can create (hal/<name>/ defines seamtrack_hal_<name>
+# when the backend is built): linked, and SEAMTRACK_HAVE_<NAME>=1 for backends.cpp.
+foreach(b IN ITEMS aravis v4l2 tcp modbus socketcan)
+  string(TOUPPER ${b} B)
+  if(TARGET seamtrack_hal_${b})
+    target_link_libraries(seamtrack_runtime PUBLIC seamtrack_hal_${b})
+    target_compile_definitions(seamtrack_runtime PRIVATE SEAMTRACK_HAVE_${B}=1)
+  else()
+    target_compile_definitions(seamtrack_runtime PRIVATE SEAMTRACK_HAVE_${B}=0)
+  endif()
+endforeach()
 
 # ---- programs ----
 add_executable(seamtrackd src/programs/seamtrackd.cpp)
@@ -161,6 +173,9 @@ include(CPack)
 if(SEAMTRACK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SEAMTRACK_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 message(STATUS "")

@@ -10,7 +10,7 @@ endfunction()
 # The interfaces' small implementation part (status names, the wall clock).
 file(GLOB SEAMTRACK_HAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
 add_library(seamtrack_hal STATIC ${SEAMTRACK_HAL_SOURCES})
-target_link_libraries(seamtrack_hal PUBLIC seamtrack_core PRIVATE seamtrack_warnings)
+target_link_libraries(seamtrack_hal PUBLIC seamtrack_core seamtrack_config PRIVATE seamtrack_warnings)
 
 pkg_check_modules(ARAVIS QUIET IMPORTED_TARGET aravis-0.8)
 pkg_check_modules(MODBUS QUIET IMPORTED_TARGET libmodbus)

@@ -13,6 +13,26 @@ target_include_directories(seamtrack_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_D
 gtest_discover_tests(seamtrack_unit_tests TEST_PREFIX "unit." DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS "unit")
 
+# Tests of the HAL backends: one executable per backend (tests/hal/<name>/*.cpp), built when
+# the backend is (hal/<name>/ defines seamtrack_hal_<name>); `common` holds the tests of the
+# backend-independent parts (the robot_io welder, the factory). Label "hal".
+foreach(b IN ITEMS common aravis v4l2 tcp modbus socketcan)
+  file(GLOB hal_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hal/${b}/*.cpp)
+  if(hal_test_sources AND (b STREQUAL "common" OR TARGET seamtrack_hal_${b}))
+    add_executable(seamtrack_hal_${b}_tests ${hal_test_sources})
+    target_link_libraries(seamtrack_hal_${b}_tests PRIVATE seamtrack_runtime seamtrack_hal seamtrack_config
+                          seamtrack_core $<TARGET_NAME_IF_EXISTS:seamtrack_hal_${b}>
+                          GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
+    target_compile_definitions(seamtrack_hal_${b}_tests PRIVATE
+      SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+      SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+    target_include_directories(seamtrack_hal_${b}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support
+                               ${CMAKE_CURRENT_SOURCE_DIR}/hal/${b})
+    gtest_discover_tests(seamtrack_hal_${b}_tests TEST_PREFIX "hal.${b}." DISCOVERY_TIMEOUT 60
+                         PROPERTIES LABELS "hal")
+  endif()
+endforeach()
+
 # Program-level tests: run the built binaries as a user would (see programs/*.sh).
 file(GLOB SEAMTRACK_PROGRAM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/programs/*.sh)
 foreach(script IN LISTS SEAMTRACK_PROGRAM_TESTS)

@@ -44,6 +44,16 @@ const char* to_string(AravisPixelFormat v) {
   }
   return "?";
 }
+const char* to_string(AravisInterfaces v) {
+  switch (v) {
+    case AravisInterfaces::any: return "any";
+    case AravisInterfaces::gige: return "gige";
+    case AravisInterfaces::usb3: return "usb3";
+    case AravisInterfaces::fake: return "fake";
+  }
+  return "?";
+}
+
 const char* to_string(V4l2PixelFormat v) {
   switch (v) {
     case V4l2PixelFormat::grey: return "GREY";
@@ -86,6 +96,13 @@ const char* to_string(RobotBackend v) {
   }
   return "?";
 }
+const char* to_string(TcpDialect v) {
+  switch (v) {
+    case TcpDialect::ur: return "ur";
+    case TcpDialect::generic: return "generic";
+  }
+  return "?";
+}
 const char* to_string(WelderBackend v) {
   switch (v) {
     case WelderBackend::sim: return "sim";
@@ -111,6 +128,29 @@ const char* to_string(LogLevel v) {
     case LogLevel::error: return "error";
     case LogLevel::critical: return "critical";
     case LogLevel::off: return "off";
+  }
+  return "?";
+}
+
+const char* to_string(ModbusValueType v) {
+  switch (v) {
+    case ModbusValueType::float32: return "float32";
+    case ModbusValueType::int32: return "int32";
+    case ModbusValueType::int16: return "int16";
+  }
+  return "?";
+}
+const char* to_string(ModbusWordOrder v) {
+  switch (v) {
+    case ModbusWordOrder::high_first: return "high_first";
+    case ModbusWordOrder::low_first: return "low_first";
+  }
+  return "?";
+}
+const char* to_string(ModbusOrientation v) {
+  switch (v) {
+    case ModbusOrientation::rpy: return "rpy";
+    case ModbusOrientation::rotation_vector: return "rotation_vector";
   }
   return "?";
 }
@@ -151,6 +191,29 @@ bool valid_name(const std::string& n, std::size_t max_len) {
   return std::all_of(n.begin(), n.end(), [](char c) {
     return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '.' || c == '-' || c == '_';
   });
+}
+
+// "01 00 2a" -> {0x01, 0x00, 0x2a}: 1 to 8 bytes of one or two hex digits each.
+bool parse_hex_bytes(const std::string& text, std::vector<std::uint8_t>& out) {
+  out.clear();
+  std::size_t i = 0;
+  while (i < text.size()) {
+    if (text[i] == ' ') {
+      ++i;
+      continue;
+    }
+    std::size_t j = i;
+    unsigned value = 0;
+    while (j < text.size() && j - i < 3 && std::isxdigit(static_cast<unsigned char>(text[j])) != 0) {
+      const char ch = static_cast<char>(std::tolower(static_cast<unsigned char>(text[j])));
+      value = value * 16u + static_cast<unsigned>(ch <= '9' ? ch - '0' : ch - 'a' + 10);
+      ++j;
+    }
+    if (j == i || j - i > 2 || (j < text.size() && text[j] != ' ') || out.size() == 8) return false;
+    out.push_back(static_cast<std::uint8_t>(value));
+    i = j;
+  }
+  return !out.empty();
 }
 
 template <class T, class U>
@@ -282,6 +345,9 @@ class Loader {
       }
       set(v.packet_resend, s.boolean("packet_resend"));
       set(v.pixel_format, s.choice("pixel_format", all_aravis_pixel_formats));
+      set(v.interfaces, s.choice("interfaces", all_aravis_interfaces));
+      set(v.packet_delay_s, s.number("packet_delay_us"));
+      set(v.trigger_source, s.text("trigger_source"));
       c.aravis = v;
     });
     backend_section(r, "v4l2", backend == CameraBackend::v4l2, [&](MapReader& s) {
@@ -397,6 +463,16 @@ class Loader {
     set(c.max_linear_speed_mm_s, r.number("max_linear_speed_mm_s"));
     set(c.max_angular_speed_rad_s, r.number("max_angular_speed_deg_s"));
     set(c.max_linear_accel_mm_s2, r.number("max_linear_accel_mm_s2"));
+    if (auto w = r.mapping("workspace")) {
+      const auto lo = w->vec3("min_mm");
+      const auto hi = w->vec3("max_mm");
+      set(c.workspace_min_mm, lo);
+      set(c.workspace_max_mm, hi);
+      if (lo && hi && !((lo->array() < hi->array()).all()))
+        w->error("max_mm", "the upper corner is not above the lower corner in every axis "
+                           "(expected max_mm > min_mm in x, y and z)");
+      w->finish();
+    }
     backend_section(r, "sim", backend == RobotBackend::sim, [&](MapReader& s) {
       SimRobotConfig v;
       set(v.lag_s, s.number("lag_ms"));
@@ -410,6 +486,18 @@ class Loader {
       set(v.host, s.text("host"));
       set(v.port, s.integer("port"));
       set(v.cycle_s, s.number("cycle_ms"));
+      set(v.dialect, s.choice("dialect", all_tcp_dialects));
+      v.state_port = s.integer("state_port");
+      set(v.connect_timeout_s, s.number("connect_timeout_ms"));
+      set(v.reconnect_min_s, s.number("reconnect_min_ms"));
+      set(v.reconnect_max_s, s.number("reconnect_max_ms"));
+      set(v.send_timeout_s, s.number("send_timeout_ms"));
+      set(v.watchdog_s, s.number("watchdog_ms"));
+      set(v.max_bad_messages, s.integer("max_bad_messages"));
+      if (s.has("reconnect_max_ms") && v.reconnect_max_s < v.reconnect_min_s)
+        s.error("reconnect_max_ms", "is below robot.tcp.reconnect_min_ms (expected max >= min)");
+      if (s.has("watchdog_ms") && v.watchdog_s <= v.cycle_s)
+        s.error("watchdog_ms", "is not above robot.tcp.cycle_ms (expected a watchdog longer than one cycle)");
       c.tcp = v;
     });
     backend_section(r, "modbus", backend == RobotBackend::modbus, [&](MapReader& s) {
@@ -417,6 +505,36 @@ class Loader {
       set(v.host, s.text("host"));
       set(v.port, s.integer("port"));
       set(v.unit_id, s.integer("unit_id"));
+      read_modbus_timing(s, v.response_timeout_s, v.cycle_s, v.link_timeout_s, v.reconnect_min_s,
+                         v.reconnect_max_s);
+      const auto type = s.choice("value_type", all_modbus_value_types);
+      set(v.value_type, type);
+      set(v.word_order, s.choice("word_order", all_modbus_word_orders));
+      set(v.byte_swap, s.boolean("byte_swap"));
+      set(v.linear_scale, s.number("linear_scale"));
+      set(v.angular_scale, s.number("angular_scale"));
+      set(v.orientation, s.choice("orientation", all_modbus_orientations));
+      const auto cmd = s.integer("command_register");
+      const auto hb = s.integer("heartbeat_register");
+      const auto pose = s.integer("pose_register");
+      set(v.command_register, cmd);
+      set(v.heartbeat_register, hb);
+      set(v.pose_register, pose);
+      v.fault_register = s.integer("fault_register");
+      v.enable_coil = s.integer("enable_coil");
+      // The holding-register blocks must not overlap and must fit below 65536.
+      if (type && cmd && hb && pose) {
+        const int w = *type == ModbusValueType::int16 ? 1 : 2;
+        struct Block {
+          const char* key;
+          int first, count;
+        };
+        std::vector<Block> blocks{{"command_register", *cmd, 6 * w},
+                                  {"heartbeat_register", *hb, 1},
+                                  {"pose_register", *pose, 6 * w}};
+        if (v.fault_register) blocks.push_back({"fault_register", *v.fault_register, 1});
+        modbus_blocks(s, blocks.data(), blocks.size(), "holding registers");
+      }
       c.modbus = v;
     });
   }
@@ -437,6 +555,20 @@ class Loader {
       set(v.unit_id, s.integer("unit_id"));
       set(v.arc_on_coil, s.integer("arc_on_coil"));
       v.arc_fault_input = s.integer("arc_fault_input");
+      v.arc_established_input = s.integer("arc_established_input");
+      v.heartbeat_register = s.integer("heartbeat_register");
+      v.fault_register = s.integer("fault_register");
+      read_modbus_timing(s, v.response_timeout_s, v.cycle_s, v.link_timeout_s, v.reconnect_min_s,
+                         v.reconnect_max_s);
+      if (v.arc_fault_input && v.arc_established_input &&
+          *v.arc_fault_input == *v.arc_established_input)
+        s.error("arc_established_input",
+                std::to_string(*v.arc_established_input) +
+                    " is also arc_fault_input (expected two different discrete inputs)");
+      if (v.heartbeat_register && v.fault_register && *v.heartbeat_register == *v.fault_register)
+        s.error("fault_register", std::to_string(*v.fault_register) +
+                                      " is also heartbeat_register (expected two different "
+                                      "holding registers)");
       c.modbus = v;
     });
     backend_section(r, "socketcan", backend == WelderBackend::socketcan, [&](MapReader& s) {
@@ -449,7 +581,30 @@ class Loader {
                                    " is not a network interface name (expected at most 15 "
                                    "letters, digits, '-', '_' or '.', e.g. can0)");
       }
-      set(v.node_id, s.integer("node_id"));
+      const auto node = s.integer("node_id");
+      set(v.node_id, node);
+      const int n = node.value_or(0);
+      v.command_id = s.integer("command_id").value_or(0x200 + n);
+      v.heartbeat_id = s.integer("heartbeat_id").value_or(0x100 + n);
+      v.status_id = s.integer("status_id").value_or(0x180 + n);
+      for (auto [key, out] : {std::pair{"arc_on_data", &v.arc_on_data}, std::pair{"arc_off_data", &v.arc_off_data}}) {
+        if (const auto text = s.text(key)) {
+          if (!parse_hex_bytes(*text, *out))
+            s.error(key, quote(*text) + " is not a CAN payload (expected 1 to 8 bytes in hex separated by "
+                                        "spaces, e.g. \"01\" or \"01 00 2a\")");
+        }
+      }
+      set(v.heartbeat_period_s, s.number("heartbeat_period_ms"));
+      set(v.status_byte, s.integer("status_byte"));
+      set(v.status_arc_bit, s.integer("status_arc_bit"));
+      set(v.status_fault_bit, s.integer("status_fault_bit"));
+      set(v.status_timeout_s, s.number("status_timeout_ms"));
+      if (v.status_arc_bit == v.status_fault_bit)
+        s.error("status_fault_bit", "is the same bit as status_arc_bit (expected two different bits)");
+      const int ids[] = {v.command_id, v.heartbeat_id, v.status_id};
+      if (ids[0] == ids[1] || ids[0] == ids[2] || ids[1] == ids[2])
+        s.error("status_id", "command_id " + std::to_string(ids[0]) + ", heartbeat_id " + std::to_string(ids[1]) +
+                                 " and status_id " + std::to_string(ids[2]) + " must all differ");
       c.socketcan = v;
     });
     backend_section(r, "robot_io", backend == WelderBackend::robot_io, [&](MapReader& s) {
@@ -458,6 +613,54 @@ class Loader {
       v.arc_fault_input = s.integer("arc_fault_input");
       c.robot_io = v;
     });
+  }
+
+  /// The timing keys shared by robot.modbus and welder.modbus, with their checks.
+  static void read_modbus_timing(MapReader& s, double& response_s, double& cycle_s, double& link_s,
+                                 double& reconnect_min_s, double& reconnect_max_s) {
+    const auto resp = s.number("response_timeout_ms");
+    const auto cyc = s.number("cycle_ms");
+    const auto link = s.number("link_timeout_ms");
+    const auto rmin = s.number("reconnect_min_ms");
+    const auto rmax = s.number("reconnect_max_ms");
+    set(response_s, resp);
+    set(cycle_s, cyc);
+    set(link_s, link);
+    set(reconnect_min_s, rmin);
+    set(reconnect_max_s, rmax);
+    if (link && cyc && *link <= *cyc)
+      s.error("link_timeout_ms", format_short(*link * 1e3) +
+                                     " ms is not longer than one cycle (expected more than "
+                                     "cycle_ms = " + format_short(*cyc * 1e3) + " ms)");
+    else if (link && resp && *link <= *resp)
+      s.error("link_timeout_ms", format_short(*link * 1e3) +
+                                     " ms is not longer than one response timeout (expected "
+                                     "more than response_timeout_ms = " +
+                                     format_short(*resp * 1e3) + " ms)");
+    if (rmin && rmax && *rmax < *rmin)
+      s.error("reconnect_max_ms", format_short(*rmax * 1e3) +
+                                      " ms is shorter than reconnect_min_ms = " +
+                                      format_short(*rmin * 1e3) + " ms (expected at least that)");
+  }
+
+  /// Register blocks of one Modbus table: each inside 0 … 65535, none overlapping another.
+  template <class B>
+  static void modbus_blocks(MapReader& s, const B* b, std::size_t n, const char* table) {
+    auto range = [](const B& x) {
+      return std::to_string(x.first) + (x.count > 1 ? " … " + std::to_string(x.first + x.count - 1) : "");
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      if (b[i].first + b[i].count > 65536) {
+        s.error(b[i].key, std::string(table) + " " + range(b[i]) +
+                              " run past 65535 (expected the block to end at 65535 or before)");
+        continue;
+      }
+      for (std::size_t j = 0; j < i; ++j) {
+        if (b[i].first < b[j].first + b[j].count && b[j].first < b[i].first + b[i].count)
+          s.error(b[i].key, std::string(table) + " " + range(b[i]) + " overlap " + b[j].key +
+                                " (" + range(b[j]) + "; expected separate register blocks)");
+      }
+    }
   }
 
   void read_safety(MapReader& r, SafetyConfig& c) {

@@ -75,6 +75,20 @@ Schema build_schema() {
   t.choice("camera.aravis.pixel_format", names_of(all_aravis_pixel_formats),
            "GenICam PixelFormat.")
       .def("Mono8");
+  t.choice("camera.aravis.interfaces", names_of(all_aravis_interfaces),
+           "Aravis interfaces searched for device_id: any (GigE Vision and USB3 Vision), gige, "
+           "usb3, or fake (only Aravis's in-process Fake camera, device_id Fake_1: for tests; "
+           "nothing is sent on the network).")
+      .def("any")
+      .noun("Aravis interface");
+  t.number("camera.aravis.packet_delay_us", "us", 0, 100000,
+           "GigE Vision inter-packet delay (GevSCPD), to spread a frame's packets when several "
+           "cameras share a link; 0 = none.")
+      .def("0");
+  t.str("camera.aravis.trigger_source",
+        "GenICam TriggerSource used when camera.trigger is hardware (e.g. Line1 on Basler, "
+        "Line0 on FLIR).")
+      .def("Line1");
   t.map("camera.v4l2", "Settings of the V4L2 camera.").def_note("defaults");
   t.path("camera.v4l2.device", "Video device node (absolute path).").def("/dev/video0");
   t.choice("camera.v4l2.pixel_format", names_of(all_v4l2_pixel_formats),
@@ -201,6 +215,14 @@ Schema build_schema() {
   t.number("robot.max_linear_accel_mm_s2", "mm/s²", 10, 50000,
            "Limit on the commanded TCP acceleration.")
       .def("1000");
+  t.map("robot.workspace",
+        "Box in the base frame that every pose read back from the controller must lie in; a "
+        "pose outside it is rejected as invalid (a corrupt or misconfigured feedback).")
+      .def_note("±3000 mm");
+  t.vec3("robot.workspace.min_mm", "mm", -100000, 100000, "Lower corner [x, y, z].")
+      .def("[-3000, -3000, -3000]");
+  t.vec3("robot.workspace.max_mm", "mm", -100000, 100000, "Upper corner [x, y, z].")
+      .def("[3000, 3000, 3000]");
   t.map("robot.sim", "Settings of the simulated robot.").def_note("defaults");
   t.number("robot.sim.lag_ms", "ms", 0, 1000, "Time constant of the simulated servo lag.")
       .def("8");
@@ -217,11 +239,98 @@ Schema build_schema() {
   t.number("robot.tcp.cycle_ms", "ms", 1, 100,
            "Controller's real-time cycle (e.g. 4 for ABB EGM / KUKA RSI, 8 for UR CB3).")
       .def("8");
+  t.choice("robot.tcp.dialect", names_of(all_tcp_dialects),
+           "Wire protocol (docs/protocols.md): ur (URScript speedl + real-time state stream) or "
+           "generic (seamtrack's line protocol).")
+      .def("generic");
+  t.integer("robot.tcp.state_port", "", 1, 65535,
+            "ur: port of the real-time state stream (30003); the URScript commands go to "
+            "robot.tcp.port.")
+      .def_note("robot.tcp.port");
+  t.number("robot.tcp.connect_timeout_ms", "ms", 10, 60000,
+           "How long start-up waits for the connection and the first valid state.")
+      .def("2000");
+  t.number("robot.tcp.reconnect_min_ms", "ms", 10, 60000,
+           "First wait before reconnecting after a lost connection (doubles each failure).")
+      .def("100");
+  t.number("robot.tcp.reconnect_max_ms", "ms", 10, 600000,
+           "Longest wait between reconnection attempts; at least reconnect_min_ms.")
+      .def("2000");
+  t.number("robot.tcp.send_timeout_ms", "ms", 1, 10000,
+           "A command that cannot be sent within this drops the connection (then reconnect).")
+      .def("20");
+  t.number("robot.tcp.watchdog_ms", "ms", 2, 10000,
+           "The controller stops the robot when no velocity command came for this long (ur: "
+           "the speedl time); longer than cycle_ms.")
+      .def("100");
+  t.integer("robot.tcp.max_bad_messages", "", 1, 1000,
+            "Invalid messages in a row (garbage, non-finite, outside robot.workspace) before the "
+            "link is an error and the connection is dropped.")
+      .def("5");
   t.map("robot.modbus", "Settings of the Modbus/TCP robot interface.")
       .required_when("robot.backend is modbus");
   t.host("robot.modbus.host", "Robot controller's host name or IP address.").required();
   t.integer("robot.modbus.port", "", 1, 65535, "Modbus/TCP port.").def("502");
   t.integer("robot.modbus.unit_id", "", 0, 255, "Modbus unit identifier.").def("1");
+  t.number("robot.modbus.response_timeout_ms", "ms", 1, 5000,
+           "libmodbus response timeout of one request (also the connect timeout).")
+      .def("20");
+  t.number("robot.modbus.cycle_ms", "ms", 1, 100,
+           "Period of the I/O thread: setpoints and heartbeat written, pose read back, each cycle.")
+      .def("8");
+  t.number("robot.modbus.link_timeout_ms", "ms", 5, 10000,
+           "No successful exchange for this long: the link is lost; longer than cycle_ms and "
+           "response_timeout_ms.")
+      .def("100");
+  t.number("robot.modbus.reconnect_min_ms", "ms", 1, 60000,
+           "First wait before reconnecting after a lost link; doubles up to reconnect_max_ms.")
+      .def("100");
+  t.number("robot.modbus.reconnect_max_ms", "ms", 1, 60000,
+           "Longest wait between reconnection attempts; at least reconnect_min_ms.")
+      .def("2000");
+  t.choice("robot.modbus.value_type", names_of(all_modbus_value_types),
+           "Encoding of every setpoint and pose value: float32 or int32 (two registers) or int16 "
+           "(one), after the scale.")
+      .def("float32")
+      .noun("value type");
+  t.choice("robot.modbus.word_order", names_of(all_modbus_word_orders),
+           "float32/int32: high_first puts the high 16 bits in the lower address (ABCD), "
+           "low_first in the higher (CDAB).")
+      .def("high_first")
+      .noun("word order");
+  t.boolean("robot.modbus.byte_swap",
+            "Swap the two bytes of every register (BADC / DCBA devices).")
+      .def("false");
+  t.number("robot.modbus.linear_scale", "", 1e-6, 1e6,
+           "Register value = mm (pose) or mm/s (setpoint) × linear_scale, e.g. 10 for 0.1 mm.")
+      .def("1");
+  t.number("robot.modbus.angular_scale", "", 1e-6, 1e6,
+           "Register value = rad (pose) or rad/s (setpoint) × angular_scale, e.g. 57.2957795 "
+           "for degrees, 1000 for mrad.")
+      .def("1");
+  t.choice("robot.modbus.orientation", names_of(all_modbus_orientations),
+           "Orientation of the pose read back: rpy (rx, ry, rz with R = Rz·Ry·Rx) or "
+           "rotation_vector (axis × angle).")
+      .def("rpy")
+      .noun("orientation");
+  t.integer("robot.modbus.command_register", "", 0, 65535,
+            "First holding register of the setpoints vx vy vz wx wy wz (base frame), written "
+            "each cycle (FC16).")
+      .def("0");
+  t.integer("robot.modbus.heartbeat_register", "", 0, 65535,
+            "Holding register of the heartbeat counter (+1 each cycle, wraps at 65535).")
+      .def("12");
+  t.integer("robot.modbus.pose_register", "", 0, 65535,
+            "First holding register of the tool pose x y z rx ry rz (base frame), read each "
+            "cycle (FC03).")
+      .def("100");
+  t.integer("robot.modbus.fault_register", "", 0, 65535,
+            "Holding register of the robot's fault code; non-zero: robot fault (link error).")
+      .def_note("none (not wired)");
+  t.integer("robot.modbus.enable_coil", "", 0, 65535,
+            "Coil the cell PLC sets while the robot may move; off: zero setpoints, commands "
+            "rejected.")
+      .def_note("none (always enabled)");
 
   // ---- welder ----
   t.map("welder", "The welding power source.").required();
@@ -244,12 +353,69 @@ Schema build_schema() {
   t.integer("welder.modbus.arc_fault_input", "", 0, 65535,
             "Discrete input that reports an arc fault.")
       .def_note("none (not wired)");
+  t.integer("welder.modbus.arc_established_input", "", 0, 65535,
+            "Discrete input that reports a burning arc (current flowing); without it the arc "
+            "coil read back is the arc state.")
+      .def_note("none (not wired)");
+  t.integer("welder.modbus.heartbeat_register", "", 0, 65535,
+            "Holding register of a heartbeat counter written each cycle (+1, wraps at 65535).")
+      .def_note("none (not wired)");
+  t.integer("welder.modbus.fault_register", "", 0, 65535,
+            "Holding register of the power source's fault code; non-zero: arc fault.")
+      .def_note("none (not wired)");
+  t.number("welder.modbus.response_timeout_ms", "ms", 1, 5000,
+           "libmodbus response timeout of one request (also the connect timeout); bounds how "
+           "long arc_off() can take.")
+      .def("20");
+  t.number("welder.modbus.cycle_ms", "ms", 1, 1000,
+           "Period of the I/O thread: arc coil and heartbeat written, fault inputs read, each "
+           "cycle.")
+      .def("10");
+  t.number("welder.modbus.link_timeout_ms", "ms", 5, 10000,
+           "No successful exchange for this long: the link is lost (arc fault); longer than "
+           "cycle_ms and response_timeout_ms.")
+      .def("200");
+  t.number("welder.modbus.reconnect_min_ms", "ms", 1, 60000,
+           "First wait before reconnecting after a lost link; doubles up to reconnect_max_ms.")
+      .def("100");
+  t.number("welder.modbus.reconnect_max_ms", "ms", 1, 60000,
+           "Longest wait between reconnection attempts; at least reconnect_min_ms.")
+      .def("2000");
   t.map("welder.socketcan", "Settings of the CAN-bus welder interface.")
       .required_when("welder.backend is socketcan");
   t.str("welder.socketcan.interface", "SocketCAN network interface (at most 15 characters).")
       .def("can0");
   t.integer("welder.socketcan.node_id", "", 1, 127, "Node id of the power source on the bus.")
       .required();
+  t.integer("welder.socketcan.command_id", "", 1, 2047,
+            "11-bit id of the arc on/off command frames we send.")
+      .def_note("512 + node_id (0x200 + node_id)");
+  t.str("welder.socketcan.arc_on_data",
+        "Payload of the arc-on command: 1 to 8 bytes in hex, e.g. \"01\" or \"01 00 2a\".")
+      .def("\"01\"");
+  t.str("welder.socketcan.arc_off_data", "Payload of the arc-off command (same form).")
+      .def("\"00\"");
+  t.integer("welder.socketcan.heartbeat_id", "", 1, 2047,
+            "11-bit id of our heartbeat frame (1 byte: a counter); the power source stops the arc "
+            "when it stops coming.")
+      .def_note("256 + node_id (0x100 + node_id)");
+  t.number("welder.socketcan.heartbeat_period_ms", "ms", 5, 1000,
+           "Period of our heartbeat frame.")
+      .def("50");
+  t.integer("welder.socketcan.status_id", "", 1, 2047,
+            "11-bit id of the power source's status frame.")
+      .def_note("384 + node_id (0x180 + node_id)");
+  t.integer("welder.socketcan.status_byte", "", 0, 7,
+            "Byte of the status frame that holds the arc and fault bits.")
+      .def("0");
+  t.integer("welder.socketcan.status_arc_bit", "", 0, 7, "Bit of status_byte set while the arc burns.")
+      .def("0");
+  t.integer("welder.socketcan.status_fault_bit", "", 0, 7,
+            "Bit of status_byte set while the power source reports a fault.")
+      .def("1");
+  t.number("welder.socketcan.status_timeout_ms", "ms", 10, 10000,
+           "No status frame for this long is a welder fault.")
+      .def("250");
   t.map("welder.robot_io", "Settings of the welder wired to the robot controller's I/O.")
       .required_when("welder.backend is robot_io");
   t.integer("welder.robot_io.arc_on_output", "", 0, 4095,

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_sim(app));
   add(seamtrack::cli::add_calib(app));
   add(seamtrack::cli::add_ctl(app));
+  add(seamtrack::cli::add_grab(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

@@ -1,6 +1,6 @@
 // Steady-state paths make no heap allocation: the global operator new is replaced to count
-// allocations while a scope is armed. (ASan replaces operator new itself: under ASan these
-// tests skip, they run in the normal build.)
+// allocations while a scope is armed (alloc_counter.hpp; under ASan/TSan these tests skip,
+// they run in the normal build).
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
@@ -10,57 +10,16 @@
 
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define SEAMTRACK_ALLOC_COUNTING 0
-#else
-#define SEAMTRACK_ALLOC_COUNTING 1
-#endif
+#include "alloc_counter.hpp"
 
 namespace {
 
 using seamtrack::test::sim_cell;
-std::atomic<bool> g_armed{false};
-std::atomic<long> g_count{0};
 }  // namespace
-
-#if SEAMTRACK_ALLOC_COUNTING
-void* operator new(std::size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, std::align_val_t a) {
-  if (g_armed.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t al = static_cast<std::size_t>(a);
-  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n, std::align_val_t a) { return operator new(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-#endif
 
 namespace {
 
-struct Armed {
-  Armed() {
-    g_count = 0;
-    g_armed = true;
-  }
-  ~Armed() { g_armed = false; }
-  long count() const { return g_count.load(); }
-};
+using Armed = seamtrack::test::AllocScope;
 
 using namespace seamtrack;
 

@@ -84,11 +84,13 @@ TEST(SupervisorLogic, IdleAndFinishedAreNotWatched) {
 TEST(SupervisorLogic, FlagCamNoFrameWithinTheTimeout) {
   const SupervisorConfig c = logic_config();
   SupervisorLogic s(c);
-  double t = run_healthy(s, 50);
-  SupervisorInputs in = healthy(t, 51);
+  // run healthy for longer than the timeout, so the frame's age (not the job's) is what trips
+  const int steps = static_cast<int>(c.camera_timeout_s / 0.004) + 50;
+  double t = run_healthy(s, steps);
+  SupervisorInputs in = healthy(t, static_cast<std::uint64_t>(steps + 1));
   in.last_frame_s = t - c.camera_timeout_s + 0.001;
   EXPECT_EQ(s.step(in), SafetyFault::none);
-  in = healthy(t += 0.004, 52);
+  in = healthy(t += 0.004, static_cast<std::uint64_t>(steps + 2));
   in.last_frame_s = t - c.camera_timeout_s - 0.001;
   EXPECT_EQ(s.step(in), SafetyFault::camera_timeout);
   EXPECT_STREQ(runtime::flag_of(SafetyFault::camera_timeout), "Flag_cam");

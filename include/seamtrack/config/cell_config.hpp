@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -30,13 +31,23 @@ namespace seamtrack::config {
 enum class CameraBackend { sim, aravis, v4l2 };
 enum class TriggerMode { free_run, hardware };
 enum class AravisPixelFormat { mono8, mono10, mono12, mono16 };
+/// Which Aravis interfaces are searched for camera.aravis.device_id: any = GigE Vision and
+/// USB3 Vision (production); fake = only Aravis's in-process Fake camera (tests: nothing is
+/// broadcast on the network).
+enum class AravisInterfaces { any, gige, usb3, fake };
 enum class V4l2PixelFormat { grey, y10, y12, y16, yuyv };
 enum class JointType { v_groove, fillet, lap, butt };
 enum class ExtractionMethod { barycentre, steger };
 enum class RobotBackend { sim, tcp, modbus };
+enum class TcpDialect { ur, generic };  // robot.tcp.dialect
 enum class WelderBackend { sim, modbus, socketcan, robot_io };
 enum class RealtimePolicy { warn, enforce };
 enum class LogLevel { trace, debug, info, warn, error, critical, off };
+// Modbus register encoding (robot.modbus): a value type, the order of the two registers of
+// a 32-bit value, the orientation representation of the pose read back.
+enum class ModbusValueType { float32, int32, int16 };
+enum class ModbusWordOrder { high_first, low_first };
+enum class ModbusOrientation { rpy, rotation_vector };
 
 inline constexpr std::array all_camera_backends{CameraBackend::sim, CameraBackend::aravis,
                                                 CameraBackend::v4l2};
@@ -44,6 +55,8 @@ inline constexpr std::array all_trigger_modes{TriggerMode::free_run, TriggerMode
 inline constexpr std::array all_aravis_pixel_formats{
     AravisPixelFormat::mono8, AravisPixelFormat::mono10, AravisPixelFormat::mono12,
     AravisPixelFormat::mono16};
+inline constexpr std::array all_aravis_interfaces{AravisInterfaces::any, AravisInterfaces::gige,
+                                                  AravisInterfaces::usb3, AravisInterfaces::fake};
 inline constexpr std::array all_v4l2_pixel_formats{V4l2PixelFormat::grey, V4l2PixelFormat::y10,
                                                    V4l2PixelFormat::y12, V4l2PixelFormat::y16,
                                                    V4l2PixelFormat::yuyv};
@@ -56,9 +69,14 @@ inline constexpr std::array all_extraction_methods{ExtractionMethod::barycentre,
                                                    ExtractionMethod::steger};
 inline constexpr std::array all_robot_backends{RobotBackend::sim, RobotBackend::tcp,
                                                RobotBackend::modbus};
+inline constexpr std::array all_tcp_dialects{TcpDialect::ur, TcpDialect::generic};
 inline constexpr std::array all_welder_backends{WelderBackend::sim, WelderBackend::modbus,
                                                 WelderBackend::socketcan, WelderBackend::robot_io};
 inline constexpr std::array all_realtime_policies{RealtimePolicy::warn, RealtimePolicy::enforce};
+inline constexpr std::array all_modbus_value_types{ModbusValueType::float32, ModbusValueType::int32,
+                                                  ModbusValueType::int16};
+inline constexpr std::array all_modbus_word_orders{ModbusWordOrder::high_first, ModbusWordOrder::low_first};
+inline constexpr std::array all_modbus_orientations{ModbusOrientation::rpy, ModbusOrientation::rotation_vector};
 inline constexpr std::array all_log_levels{LogLevel::trace, LogLevel::debug,    LogLevel::info,
                                            LogLevel::warn,  LogLevel::error,    LogLevel::critical,
                                            LogLevel::off};
@@ -66,14 +84,19 @@ inline constexpr std::array all_log_levels{LogLevel::trace, LogLevel::debug,    
 const char* to_string(CameraBackend v);
 const char* to_string(TriggerMode v);
 const char* to_string(AravisPixelFormat v);  // "Mono8" ...
+const char* to_string(AravisInterfaces v);   // "any", "gige", "usb3", "fake"
 const char* to_string(V4l2PixelFormat v);    // "GREY" ... (the V4L2 fourcc names)
 const char* to_string(DistortionModel v);    // "brown", "division", "none"
 const char* to_string(JointType v);
 const char* to_string(ExtractionMethod v);
 const char* to_string(RobotBackend v);
+const char* to_string(TcpDialect v);  // "ur", "generic"
 const char* to_string(WelderBackend v);
 const char* to_string(RealtimePolicy v);
 const char* to_string(LogLevel v);  // spdlog's names: trace debug info warn error critical off
+const char* to_string(ModbusValueType v);    // "float32", "int32", "int16"
+const char* to_string(ModbusWordOrder v);    // "high_first", "low_first"
+const char* to_string(ModbusOrientation v);  // "rpy", "rotation_vector"
 
 /// Default included groove angle in degrees when joint.groove_angle_deg is not given:
 /// 60 for v_groove, 90 for fillet; nullopt for joint types without a groove angle.
@@ -105,6 +128,9 @@ struct AravisCameraConfig {
   int packet_size_bytes = 0;  // GigE Vision stream packet size; 0 = negotiate automatically
   bool packet_resend = true;
   AravisPixelFormat pixel_format = AravisPixelFormat::mono8;
+  AravisInterfaces interfaces = AravisInterfaces::any;  // where device_id is looked for
+  double packet_delay_s = 0;        // GigE Vision inter-packet delay (GevSCPD)
+  std::string trigger_source;      // camera.trigger hardware: the GenICam TriggerSource
 };
 
 struct V4l2CameraConfig {
@@ -173,11 +199,35 @@ struct TcpRobotConfig {
   std::string host;
   int port = 0;
   double cycle_s = 0;  // controller's real-time cycle
+  TcpDialect dialect = TcpDialect::generic;
+  std::optional<int> state_port;  // ur: the real-time state stream; nullopt = same as port
+  double connect_timeout_s = 0;   // connect() waits this long for the first valid state
+  double reconnect_min_s = 0;     // back-off after a lost connection: first wait ...
+  double reconnect_max_s = 0;     // ... doubling up to this
+  double send_timeout_s = 0;      // a send that cannot complete within this drops the link
+  double watchdog_s = 0;          // the controller stops when no command came for this long
+  int max_bad_messages = 0;       // consecutive invalid messages before the link is an error
 };
 struct ModbusRobotConfig {
   std::string host;
   int port = 0;
   int unit_id = 0;
+  double response_timeout_s = 0;  // libmodbus response (and connect) timeout
+  double cycle_s = 0;             // I/O thread period: setpoints + heartbeat out, pose in
+  double link_timeout_s = 0;      // no good exchange for this long: link lost
+  double reconnect_min_s = 0;     // reconnect back-off, doubling from min to max
+  double reconnect_max_s = 0;
+  ModbusValueType value_type = ModbusValueType::float32;
+  ModbusWordOrder word_order = ModbusWordOrder::high_first;
+  bool byte_swap = false;         // the two bytes of each register swapped
+  double linear_scale = 1;        // register value = mm (mm/s) * linear_scale
+  double angular_scale = 1;       // register value = rad (rad/s) * angular_scale
+  ModbusOrientation orientation = ModbusOrientation::rpy;
+  int command_register = 0;       // holding registers: vx vy vz wx wy wz (written)
+  int heartbeat_register = 0;     // holding register: counter (written every cycle)
+  int pose_register = 0;          // holding registers: x y z rx ry rz (read)
+  std::optional<int> fault_register;  // holding register: non-zero = robot fault code
+  std::optional<int> enable_coil;     // coil set by the cell PLC: robot enabled
 };
 
 struct RobotConfig {
@@ -186,6 +236,8 @@ struct RobotConfig {
   double max_linear_speed_mm_s = 0;
   double max_angular_speed_rad_s = 0;
   double max_linear_accel_mm_s2 = 0;
+  Vec3 workspace_min_mm = Vec3::Zero();  // robot.workspace: valid poses read back lie in it
+  Vec3 workspace_max_mm = Vec3::Zero();
   std::optional<SimRobotConfig> sim;  // same rule as CameraConfig's sub-mappings
   std::optional<TcpRobotConfig> tcp;
   std::optional<ModbusRobotConfig> modbus;
@@ -201,10 +253,25 @@ struct ModbusWelderConfig {
   int unit_id = 0;
   int arc_on_coil = 0;
   std::optional<int> arc_fault_input;  // discrete input, nullopt = not wired
+  std::optional<int> arc_established_input;  // discrete input: arc burning, nullopt = not wired
+  std::optional<int> heartbeat_register;     // holding register: counter written every cycle
+  std::optional<int> fault_register;         // holding register: non-zero = power source fault code
+  double response_timeout_s = 0;
+  double cycle_s = 0;
+  double link_timeout_s = 0;
+  double reconnect_min_s = 0;
+  double reconnect_max_s = 0;
 };
 struct SocketCanWelderConfig {
   std::string interface;
   int node_id = 0;
+  int command_id = 0;    // arc on/off command frames (11-bit id)
+  std::vector<std::uint8_t> arc_on_data, arc_off_data;  // 1..8 bytes each
+  int heartbeat_id = 0;  // our heartbeat frame (1 byte counter)
+  double heartbeat_period_s = 0;
+  int status_id = 0;     // the power source's status frame
+  int status_byte = 0, status_arc_bit = 0, status_fault_bit = 0;
+  double status_timeout_s = 0;
 };
 struct RobotIoWelderConfig {
   int arc_on_output = 0;               // robot controller digital output

@@ -30,4 +30,9 @@ CameraSettings camera_settings(const config::CameraConfig& c);
 /// robot, a scenario that does not load, ...).
 Backends create_backends(const config::CellConfig& cell, Clock& clock, std::string& error);
 
+/// Only the camera of a cell of real devices (camera.backend aravis or v4l2), without its
+/// robot and welder: for `seamtrack grab`. A sim camera rides on its simulated cell: use
+/// create_backends() for it (this returns nullptr with a message saying so).
+std::unique_ptr<Camera> create_camera(const config::CellConfig& cell, Clock& clock, std::string& error);
+
 }  // namespace seamtrack::hal

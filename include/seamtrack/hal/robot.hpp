@@ -1,6 +1,7 @@
 #pragma once
 // Robot HAL: the latest measured tool pose, and Cartesian twist commands in the base frame.
 #include "seamtrack/core/pose.hpp"
+#include "seamtrack/hal/digital_io.hpp"
 #include "seamtrack/hal/status.hpp"
 
 #include <cstdint>
@@ -47,6 +48,12 @@ class Robot {
   /// Zero twist, then the backend's own stop.
   virtual CommandStatus stop(double t_s) noexcept = 0;
   virtual RobotLink link() const noexcept = 0;
+  /// The controller's digital I/O, when the backend offers it (the robot_io welder); nullptr
+  /// otherwise. The pointer stays valid as long as the robot object.
+  virtual DigitalIo* digital_io() noexcept { return nullptr; }
+  /// What went wrong last (link lost, a rejected value, a peer's garbage): a static or
+  /// preallocated string, valid until the next call. Empty when nothing went wrong.
+  virtual const char* last_error() const noexcept { return ""; }
 };
 
 }  // namespace seamtrack::hal

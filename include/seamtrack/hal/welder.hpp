@@ -30,6 +30,9 @@ class Welder {
   virtual WelderCommandStatus arc_on(double t_s) noexcept = 0;
   virtual WelderCommandStatus arc_off(double t_s) noexcept = 0;
   virtual WelderState state(double t_s) const noexcept = 0;
+  /// What went wrong last (a static or preallocated string, valid until the next call);
+  /// empty when nothing went wrong.
+  virtual const char* last_error() const noexcept { return ""; }
 };
 
 }  // namespace seamtrack::hal

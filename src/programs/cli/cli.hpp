@@ -20,5 +20,6 @@ Run add_extract(CLI::App& app);
 Run add_sim(CLI::App& app);
 Run add_calib(CLI::App& app);
 Run add_ctl(CLI::App& app);
+Run add_grab(CLI::App& app);
 
 }  // namespace seamtrack::cli

@@ -1,0 +1,10 @@
+# The V4L2 camera backend (Video4Linux2 mmap streaming): Linux headers only.
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_library(seamtrack_hal_v4l2 STATIC ${CMAKE_CURRENT_SOURCE_DIR}/v4l2_camera.cpp)
+  target_include_directories(seamtrack_hal_v4l2 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(seamtrack_hal_v4l2 PUBLIC seamtrack_hal seamtrack_config PRIVATE seamtrack_warnings)
+  seamtrack_backend_status(v4l2 "built (Linux videodev2)")
+else()
+  seamtrack_backend_status(v4l2 "not built (Linux only)")
+endif()
+set(SEAMTRACK_BACKEND_SUMMARY ${SEAMTRACK_BACKEND_SUMMARY} PARENT_SCOPE)
