@@ -461,14 +461,15 @@ struct TcpRobot::Impl {
     const std::int64_t dead = std::max(stale, to_ns(cfg.connect_timeout_s));
     std::int64_t next_tick = mono_ns() + cycle;
     while (run.load(std::memory_order_acquire)) {
-      // Commands first: stop, outputs, then the newest twist at the tick.
+      // Commands first: outputs (a robot_io welder's arc off goes before the robot's stop,
+      // docs/safety.md), the stop, then the newest twist at the tick.
+      if (out_pending.load(std::memory_order_acquire) != 0 && !send_outputs()) return;
       const std::uint32_t stops = stop_requests.load(std::memory_order_acquire);
       if (stops != stops_handled) {
         stops_handled = stops;
         last_cmd_gen = command.generation();  // a twist queued before the stop is dropped
         if (!send_stop_now()) return;
       }
-      if (out_pending.load(std::memory_order_acquire) != 0 && !send_outputs()) return;
       std::int64_t now = mono_ns();
       if (now >= next_tick) {
         next_tick += cycle;
