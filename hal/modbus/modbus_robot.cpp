@@ -329,8 +329,8 @@ class ModbusRobot final : public Robot {
     if (refused) return true;  // the message names the refused request; link() says error
 
     if (enabled != enabled_.load(std::memory_order_relaxed)) {
+      if (!enabled) error_.set(not_enabled_text_.c_str());  // the reason before the state
       enabled_.store(enabled, std::memory_order_release);
-      if (!enabled) error_.set(not_enabled_text_.c_str());
     }
     if (have_fault) {
       if (fault != 0 && fault != fault_code_.load(std::memory_order_relaxed))

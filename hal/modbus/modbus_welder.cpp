@@ -211,16 +211,17 @@ class ModbusWelder final : public Welder {
         return false;
     }
     if ((fault_in || code != 0) && !faulted()) {
-      fault_input_.store(fault_in, std::memory_order_release);
-      fault_code_.store(code, std::memory_order_release);
       want_on_.store(false, std::memory_order_release);
-      (void)modbus_write_bit(io_ctx_, cfg_.arc_on_coil, 0);  // the first thing sent on a fault
+      // The reason first, then the fault: whoever sees the fault finds its reason.
       if (fault_in)
         error_.set(ring_.format(error_.get(), "welder.modbus: arc fault input %d is on: arc switched off",
                                 *cfg_.arc_fault_input));
       else
         error_.set(ring_.format(error_.get(), "welder.modbus: power source fault, code %u (fault_register %d): arc "
                                 "switched off", static_cast<unsigned>(code), *cfg_.fault_register));
+      fault_input_.store(fault_in, std::memory_order_release);
+      fault_code_.store(code, std::memory_order_release);
+      (void)modbus_write_bit(io_ctx_, cfg_.arc_on_coil, 0);  // the first thing sent on a fault
     }
     fault_input_.store(fault_in, std::memory_order_release);
     fault_code_.store(code, std::memory_order_release);
