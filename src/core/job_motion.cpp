@@ -84,8 +84,8 @@ const char* to_string(StartSearchStatus s) {
 }
 
 StartPointSearch::StartPointSearch(const StartSearchConfig& cfg) : cfg_(cfg) {
-  if (!(cfg.threshold_mm > 0) || !std::isfinite(cfg.threshold_mm))
-    throw std::invalid_argument("start search: threshold_mm must be > 0");
+  if (!(cfg.threshold > 0) || !std::isfinite(cfg.threshold))
+    throw std::invalid_argument("start search: threshold must be > 0");
   if (!(cfg.max_travel_mm > 0) || !std::isfinite(cfg.max_travel_mm))
     throw std::invalid_argument("start search: max_travel_mm must be > 0");
   if (cfg.confirm_samples < 1) throw std::invalid_argument("start search: confirm_samples must be >= 1");
@@ -123,7 +123,7 @@ StartSearchStatus StartPointSearch::update(double s_mm, bool valid, double segme
   invalid_ = 0;
 
   if (!have_first_) {
-    // Long segment: the start lies ahead along Gamma; already short: it lies behind.
+    // Not past the threshold: the start lies ahead along Gamma; already past: behind.
     have_first_ = true;
     origin_s_ = s_mm;
     started_short_ = beyond(segment_mm);
@@ -142,7 +142,7 @@ StartSearchStatus StartPointSearch::update(double s_mm, bool valid, double segme
     if (++past_count_ >= cfg_.confirm_samples) {
       // Where the length passes the threshold, linearly between the bracketing samples.
       const double den = before_len_ - first_past_len_;
-      const double u = std::abs(den) > 1e-12 ? std::clamp((before_len_ - cfg_.threshold_mm) / den, 0.0, 1.0) : 0.5;
+      const double u = std::abs(den) > 1e-12 ? std::clamp((before_len_ - cfg_.threshold) / den, 0.0, 1.0) : 0.5;
       start_s_ = before_s_ + u * (first_past_s_ - before_s_);
       status_ = StartSearchStatus::found;
     }

@@ -141,7 +141,7 @@ ScanResult scan(double s_true, double s_begin, double step_mm, double noise, con
 }
 
 TEST(TrajStartSearch, FindsTheStartAheadAndBehindTheApproachPoint) {
-  const StartSearchConfig cfg{5, 40, 2, 10};
+  const StartSearchConfig cfg{5, StartLength::shorter, 40, 2, 10};
   // The localisation put the approach point 12 mm before the start: scan forward.
   auto r = scan(12, 0, 0.5, 0.0, cfg);
   ASSERT_EQ(r.status, StartSearchStatus::found);
@@ -153,7 +153,7 @@ TEST(TrajStartSearch, FindsTheStartAheadAndBehindTheApproachPoint) {
 }
 
 TEST(TrajStartSearch, UnderNoiseTheStartIsFoundWithinTwoSteps) {
-  const StartSearchConfig cfg{5, 40, 3, 10};
+  const StartSearchConfig cfg{5, StartLength::shorter, 40, 3, 10};
   double worst = 0;
   for (int seed = 1; seed <= 50; ++seed) {
     std::uniform_real_distribution<double> u(-15, 15);
@@ -170,7 +170,7 @@ TEST(TrajStartSearch, UnderNoiseTheStartIsFoundWithinTwoSteps) {
 TEST(TrajStartSearch, ASingleShortReadingIsNotTheStart) {
   // A spatter blob cuts the segment short for one frame, 8 mm before the real start.
   auto run = [](int confirm) {
-    StartPointSearch search(StartSearchConfig{5, 40, confirm, 10});
+    StartPointSearch search(StartSearchConfig{5, StartLength::shorter, 40, confirm, 10});
     for (double s = 0; s < 30 && search.direction() != 0; s += 0.5) {
       const double len = s == 4.0 ? 1.0 : (s < 12 ? 9.0 : 2.0);
       search.update(s, true, len);
@@ -186,7 +186,7 @@ TEST(TrajStartSearch, ASingleShortReadingIsNotTheStart) {
 }
 
 TEST(TrajStartSearch, GivesUpWithoutACrossingOrWithoutAStripe) {
-  const StartSearchConfig cfg{5, 20, 2, 5};
+  const StartSearchConfig cfg{5, StartLength::shorter, 20, 2, 5};
   // The start is 60 mm away: 20 mm forward, then 20 mm on the other side, then not found.
   const auto r = scan(60, 0, 1.0, 0.0, cfg);
   EXPECT_EQ(r.status, StartSearchStatus::not_found);
@@ -201,11 +201,34 @@ TEST(TrajStartSearch, GivesUpWithoutACrossingOrWithoutAStripe) {
   EXPECT_EQ(s.update(0, true, 10), StartSearchStatus::forward);
 }
 
+TEST(TrajStartSearch, AStripeThatAppearsAtTheStart) {
+  // Both plates begin at the start: no stripe (length 0) before it, the full stripe after.
+  StartSearchConfig cfg{200, StartLength::longer, 40, 2, 10};
+  StartPointSearch search(cfg);
+  double s = -10;
+  while (search.direction() != 0 && s < 50) {
+    search.update(s, true, s < 6.3 ? 0.0 : 740.0);
+    s += 0.5 * search.direction();
+  }
+  ASSERT_EQ(search.status(), StartSearchStatus::found);
+  EXPECT_GT(search.start_s_mm(), 6.0);
+  EXPECT_LT(search.start_s_mm(), 6.5);
+  // Started on the plates: back until the stripe is gone.
+  StartPointSearch back(cfg);
+  s = 20;
+  while (back.direction() != 0 && s > -50) {
+    back.update(s, true, s < 6.3 ? 0.0 : 740.0);
+    s += 0.5 * back.direction();
+  }
+  ASSERT_EQ(back.status(), StartSearchStatus::found);
+  EXPECT_NEAR(back.start_s_mm(), 6.3, 0.5);
+}
+
 TEST(TrajStartSearch, RejectsABadConfiguration) {
-  EXPECT_THROW(StartPointSearch(StartSearchConfig{0, 40, 2, 10}), std::invalid_argument);
-  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, -1, 2, 10}), std::invalid_argument);
-  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, 40, 0, 10}), std::invalid_argument);
-  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, 40, 2, 0}), std::invalid_argument);
+  EXPECT_THROW(StartPointSearch(StartSearchConfig{0, StartLength::shorter, 40, 2, 10}), std::invalid_argument);
+  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, StartLength::shorter, -1, 2, 10}), std::invalid_argument);
+  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, StartLength::shorter, 40, 0, 10}), std::invalid_argument);
+  EXPECT_THROW(StartPointSearch(StartSearchConfig{5, StartLength::shorter, 40, 2, 0}), std::invalid_argument);
 }
 
 }  // namespace

@@ -70,24 +70,34 @@ std::vector<Transform> transit_waypoints(const Transform& from, const Transform&
 
 // ---- exact start point (MULTI §3.2.4, Fig. 11) ----
 
+/// Which side of the threshold the watched length is on once the weld has started.
+enum class StartLength : std::uint8_t {
+  shorter,  // MULTI Fig. 11: the base plate runs on before the stiffener, so the stripe's
+            // left segment ends at the corner once the corner is there
+  longer,   // both plates begin at the start (the simulator's workpieces): the stripe appears
+};
+
 struct StartSearchConfig {
-  double threshold_mm = 5;        // the watched segment is shorter than this at the weld start
+  double threshold = 5;           // the watched length (any unit: mm or px) at the weld start
+  StartLength start_is = StartLength::shorter;
   double max_travel_mm = 40;      // how far to scan on each side of the approach point
   int confirm_samples = 2;        // consecutive samples past the threshold that confirm it
   int max_invalid_samples = 10;   // frames in a row without a stripe: give up
 };
 
 enum class StartSearchStatus : std::uint8_t {
-  forward,     // scanning along +Gamma (the watched segment is still long)
-  backward,    // scanning along -Gamma (began past the start: segment already short)
+  forward,     // scanning along +Gamma (the watched length is not yet past the threshold)
+  backward,    // scanning along -Gamma (it was past the threshold at the approach point)
   found,       // start_s_mm() holds the start, interpolated between the bracketing samples
   not_found,   // max_travel_mm scanned on both sides without a crossing
   no_stripe,   // max_invalid_samples frames in a row without a usable stripe
 };
 const char* to_string(StartSearchStatus s);
 
-/// Fed one sample per frame: the position along Gamma (s, mm from the approach point, as
-/// measured from the robot) and the watched segment's length; tells which way to move.
+/// Fed one sample per frame: the position along Gamma (s, mm, as measured from the robot)
+/// and the watched length; tells which way to move. A frame with no stripe at all is a
+/// valid sample of length 0 when the caller knows it (e.g. before the plates begin); `valid`
+/// false is for frames that say nothing (unreadable, dropped).
 class StartPointSearch {
  public:
   /// Throws std::invalid_argument on a bad configuration (job start-up only).
@@ -100,7 +110,9 @@ class StartPointSearch {
   void reset() noexcept;
 
  private:
-  bool beyond(double len) const noexcept { return len < cfg_.threshold_mm; }
+  bool beyond(double len) const noexcept {
+    return cfg_.start_is == StartLength::shorter ? len < cfg_.threshold : len > cfg_.threshold;
+  }
   StartSearchConfig cfg_;
   StartSearchStatus status_ = StartSearchStatus::forward;
   bool have_first_ = false;
