@@ -1,6 +1,7 @@
 #pragma once
 // The bridge between the cell config and the (config-free) extraction library.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/extract/features.hpp"
 
 namespace seamtrack::runtime {
@@ -15,5 +16,9 @@ constexpr extract::Joint to_extract_joint(config::JointType t) {
   }
   return extract::Joint::v_groove;
 }
+
+/// The extractor's parameters for the cell (centre-line method from tracking.extraction; the
+/// bevel asymmetry allowed for a laser plane that cuts a curving seam obliquely).
+extract::ExtractorParams extractor_params(const config::CellConfig& cell);
 
 }  // namespace seamtrack::runtime

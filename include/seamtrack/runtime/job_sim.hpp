@@ -1,0 +1,80 @@
+#pragma once
+// A multi-weld job in the simulated cell (issue 9, MULTI §3.2): for each weld, from where the
+// localisation says it is,
+//   1. the start posture and the scan pose: the torch backed off so the laser line, which
+//      stands look_ahead ahead of the torch, falls on the planned start x0;
+//   2. the exact start (Fig. 11): the tool steps along the scan direction Gamma, frame by
+//      frame rendered and extracted, until the stripe's length passes the threshold
+//      (StartPointSearch); the start is the measured seam point carried back to the crossing;
+//   3. tracking, arc on, from there to the end: the closed-loop run of the real pipeline
+//      (run_sim) with the torch where the search left it (the search's error included);
+//      arc off at the end;
+//   4. the transit to the next weld's scan pose (transit_waypoints), arc off.
+// Each weld's workpiece is its own simulated cell (the camera sees one joint at a time).
+// The search and the transit are kinematic (the tool is put at each pose); tracking runs the
+// pipeline's threads in lockstep against the simulated robot. Not a real-time path.
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/job_motion.hpp"
+#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/sim/scenario.hpp"
+
+#include <string>
+#include <vector>
+
+namespace seamtrack::runtime {
+
+/// One weld: the truth the simulator builds and the plan the controller has (base frame).
+struct SimJobWeld {
+  std::string name;
+  sim::WorkpieceSpec truth;          // joint and the TRUE seam (base frame)
+  Vec3 planned_start_mm = Vec3::Zero();   // x0 from the localisation
+  Vec3 scan_direction = Vec3::UnitX();    // Gamma (any length > 0)
+  Mat3 start_posture = Mat3::Identity();  // B_R_t at the start (eq. 24); X should lie along Gamma
+};
+
+struct SimJobOptions {
+  /// The stripe's total length in pixels. Both plates of a simulated joint begin at x0, so
+  /// the stripe appears there; a laser plane not square to the seam sweeps over the plates'
+  /// edge, and the stripe grows over a millimetre or so. The threshold is about half the
+  /// whole stripe (740-810 px in config/sim-cell.yaml): the length passes it where the plane
+  /// crosses the seam line, the stripe's middle.
+  StartSearchConfig search{350, StartLength::longer, 40, 2, 10};
+  double search_step_mm = 0.5;       // tool travel per frame while scanning
+  TransitConfig transit;
+  sim::ImagingSpec imaging;          // disturbances of every weld's images
+  std::uint64_t seed = 1;
+  double weld_duration_s = 90;       // simulated time limit of each weld's tracking run
+  SimRunOptions run;                 // for the tracking runs
+};
+
+struct SimWeldReport {
+  std::string name;
+  StartSearchStatus search = StartSearchStatus::not_found;
+  int search_frames = 0;
+  double planned_start_error_mm = 0;  // the localisation's x0 against the truth
+  double start_error_mm = 0;          // the start found by the search against the truth
+  Vec3 found_start_mm = Vec3::Zero();
+  bool tracked = false;               // the tracking run was made (the start was found)
+  SimReport tracking;                 // its report: state, tracking error, arc, faults
+  std::vector<Transform> transit;     // waypoints to the next weld (empty for the last)
+  bool arc_off_for_transit = false;   // the welder's arc was off when the transit began
+};
+
+struct SimJobReport {
+  std::vector<SimWeldReport> welds;
+  bool completed = false;  // every weld found and FINISHED, the arc off between and after
+};
+
+/// The scan pose: the tool at the start posture with the laser on `point` (the torch
+/// look_ahead back along the posture's X).
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point);
+/// How far ahead of the torch point, along the tool's X, the laser plane cuts the tool's X
+/// axis (from the calibration's laser plane and tool_T_camera). nullopt when it does not.
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell);
+
+/// Runs the job. False with `error` when a weld's cell or run cannot be built; a weld whose
+/// start is not found is reported (search status) and the job stops there.
+bool run_job_sim(const config::CellConfig& cell, const std::vector<SimJobWeld>& welds, const SimJobOptions& options,
+                 SimJobReport& report, std::string& error);
+
+}  // namespace seamtrack::runtime

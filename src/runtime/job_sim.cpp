@@ -1,0 +1,223 @@
+#include "seamtrack/runtime/job_sim.hpp"
+
+#include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/hal/clock.hpp"
+#include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
+
+#include <cmath>
+#include <limits>
+#include <memory>
+
+namespace seamtrack::runtime {
+
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell) {
+  // The laser plane in the tool frame, cut with the tool's X axis (y = z = 0).
+  const LaserPlane p = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
+  if (std::abs(p.normal.x()) < 1e-9) return std::nullopt;
+  const double x = -p.d_mm / p.normal.x();
+  if (!std::isfinite(x)) return std::nullopt;
+  return x;
+}
+
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point) {
+  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
+  return make_transform(posture, point - look_ahead * posture.col(0));
+}
+
+namespace {
+
+struct SearchOutcome {
+  StartSearchStatus status = StartSearchStatus::not_found;
+  int frames = 0;
+  Vec3 start_mm = Vec3::Zero();
+};
+
+/// One scan along Gamma from `origin` + s0 * Gamma, one rendered and extracted frame per step.
+SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
+                   const StartSearchConfig& cfg, const Transform& origin, double s0, double step_mm,
+                   double& start_s, std::uint64_t& frame_index) {
+  SearchOutcome out;
+  const Vec3 gamma = weld.scan_direction.normalized();
+  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
+  const auto& curve = simcell.workpiece().curve();
+  const int w = cell.camera.width_px, h = cell.camera.height_px;
+  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
+                        cell.calibration.sensor_model());
+  hal::Image8 img(w, h);
+  StartPointSearch search(cfg);
+
+  const int max_frames = static_cast<int>(std::ceil(4.0 * cfg.max_travel_mm / step_mm)) +
+                         4 * (cfg.confirm_samples + cfg.max_invalid_samples);
+  double s = s0;
+  while (search.direction() != 0 && out.frames < max_frames) {
+    Transform pose = origin;
+    pose.translation() += s * gamma;
+    const Vec3 laser = pose * Vec3(look_ahead, 0, 0);
+    const double hint = curve.closest_arc_length(laser);
+    sim::FrameTruth truth;
+    simcell.render_at(pose, frame_index++, hint, img, truth);
+    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    // No stripe at all is a reading too: length 0 (before the plates begin).
+    search.update(s, true, static_cast<double>(r.features.total_length_px));
+    ++out.frames;
+    s += step_mm * search.direction();
+  }
+  out.status = search.status();
+  if (out.status != StartSearchStatus::found) return out;
+  start_s = search.start_s_mm();
+  return out;
+}
+
+/// The seam where the laser stood at s_star: measured past the crossing, where the whole
+/// stripe is on the plates (a frame right at the plates' edge shows a part of it, and its seam
+/// point can be far off), as a line fitted to the seam points over s and evaluated at s_star.
+std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
+                                  const Transform& origin, double s_star, double direction,
+                                  std::uint64_t& frame_index) {
+  const Vec3 gamma = weld.scan_direction.normalized();
+  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
+  const int w = cell.camera.width_px, h = cell.camera.height_px;
+  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
+                        cell.calibration.sensor_model());
+  hal::Image8 img(w, h);
+  // Least squares p(s) = a + b (s - s_star) per coordinate.
+  double n = 0, sx = 0, sxx = 0;
+  Vec3 sy = Vec3::Zero(), sxy = Vec3::Zero();
+  for (double d = 2.0; d <= 6.0 + 1e-9; d += 0.5) {
+    const double s = s_star + direction * d;
+    Transform pose = origin;
+    pose.translation() += s * gamma;
+    sim::FrameTruth truth;
+    simcell.render_at(pose, frame_index++, simcell.workpiece().curve().closest_arc_length(pose * Vec3(look_ahead, 0, 0)),
+                      img, truth);
+    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    if (!r.valid || !r.has_3d) continue;
+    const Vec3 p = pose * (cell.calibration.tool_T_camera * r.seam_cam_mm);
+    const double x = s - s_star;
+    n += 1;
+    sx += x;
+    sxx += x * x;
+    sy += p;
+    sxy += x * p;
+  }
+  const double det = n * sxx - sx * sx;
+  if (n < 3 || std::abs(det) < 1e-9) return std::nullopt;
+  return Vec3((sxx * sy - sx * sxy) / det);  // the intercept a: p at s_star
+}
+
+/// Step 2: a coarse scan at search_step_mm finds the crossing within a step; a fine scan at a
+/// tenth of it, from just before the crossing, places it within the fine step.
+SearchOutcome search_start(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
+                           const SimJobOptions& opt) {
+  const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm);
+  std::uint64_t frame = 0;
+  double s_coarse = 0;
+  SearchOutcome coarse = scan(cell, simcell, weld, opt.search, origin, 0.0, opt.search_step_mm, s_coarse, frame);
+  if (coarse.status != StartSearchStatus::found) return coarse;
+  StartSearchConfig fine_cfg = opt.search;
+  fine_cfg.max_travel_mm = 3 * opt.search_step_mm;
+  double s_fine = 0;
+  SearchOutcome fine = scan(cell, simcell, weld, fine_cfg, origin, s_coarse - 1.5 * opt.search_step_mm,
+                            0.1 * opt.search_step_mm, s_fine, frame);
+  SearchOutcome out = fine.status == StartSearchStatus::found ? fine : coarse;
+  const double s_star = fine.status == StartSearchStatus::found ? s_fine : s_coarse;
+  out.frames = coarse.frames + fine.frames;
+  // The weld lies ahead along +Gamma from its start, whichever way the scan found it.
+  if (const auto p = seam_point_at(cell, simcell, weld, origin, s_star, 1.0, frame)) {
+    out.start_mm = *p;
+    out.frames += 9;
+  } else {
+    // No seam measured past it: the laser's point on the tool's X axis at the crossing.
+    Transform pose = origin;
+    pose.translation() += s_star * weld.scan_direction.normalized();
+    out.start_mm = pose * Vec3(laser_look_ahead_mm(cell).value_or(0.0), 0, 0);
+  }
+  return out;
+}
+
+}  // namespace
+
+bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld>& welds, const SimJobOptions& opt,
+                 SimJobReport& report, std::string& error) {
+  report = SimJobReport{};
+  if (welds.empty()) {
+    error = "the job has no welds";
+    return false;
+  }
+  const std::optional<double> look_ahead = laser_look_ahead_mm(cell_in);
+  if (!look_ahead || *look_ahead <= 0) {
+    error = "the laser plane does not cut the tool's X axis ahead of the torch: no look-ahead to scan with";
+    return false;
+  }
+  bool all_ok = true;
+  for (std::size_t i = 0; i < welds.size(); ++i) {
+    const SimJobWeld& weld = welds[i];
+    SimWeldReport wr;
+    wr.name = weld.name.empty() ? "weld " + std::to_string(i + 1) : weld.name;
+    if (!(weld.scan_direction.norm() > 0) || !weld.scan_direction.allFinite()) {
+      error = wr.name + ": the scan direction is zero or not finite";
+      return false;
+    }
+
+    config::CellConfig cell = cell_in;
+    cell.joint.type = weld.truth.joint;
+    sim::Scenario sc;
+    sc.seed = opt.seed + i;
+    sc.duration_s = opt.weld_duration_s;
+    sc.workpiece = weld.truth;
+    sc.imaging = opt.imaging;
+    hal::ManualClock clock{0};
+    std::string err;
+    std::unique_ptr<sim::SimCell> simcell = sim::SimCell::create(cell, sc, clock, err);
+    if (!simcell) {
+      error = wr.name + ": " + err;
+      return false;
+    }
+    const Vec3 x0_true = simcell->workpiece().curve().point(0);
+    wr.planned_start_error_mm = (weld.planned_start_mm - x0_true).norm();
+
+    const SearchOutcome found = search_start(cell, *simcell, weld, opt);
+    wr.search = found.status;
+    wr.search_frames = found.frames;
+    if (found.status != StartSearchStatus::found) {
+      report.welds.push_back(std::move(wr));
+      all_ok = false;
+      break;  // the start of this weld is unknown: the job stops here
+    }
+    wr.found_start_mm = found.start_mm;
+    wr.start_error_mm = (found.start_mm - x0_true).norm();
+
+    // Step 3: track from there, the laser on the found start, the torch look_ahead behind
+    // it: the run's torch starts on the true seam's continuation, displaced by the error.
+    sc.robot.start_s_mm = -*look_ahead;
+    sc.robot.start_offset_mm = found.start_mm - x0_true;
+    if (!run_sim(cell, sc, opt.run, wr.tracking, error)) {
+      error = wr.name + ": " + error;
+      return false;
+    }
+    wr.tracked = true;
+    const bool finished = wr.tracking.completed && wr.tracking.state == "FINISHED" && !wr.tracking.arc_on_at_end;
+    all_ok = all_ok && finished;
+
+    // Step 4: to the next weld's scan pose, the arc off.
+    if (i + 1 < welds.size()) {
+      wr.arc_off_for_transit = !wr.tracking.arc_on_at_end;
+      const auto& curve = simcell->workpiece().curve();
+      const Transform end = simcell->tool_pose_on_seam(curve.length());
+      const SimJobWeld& next = welds[i + 1];
+      const Transform next_scan = scan_pose(cell_in, next.start_posture, next.planned_start_mm);
+      // transit_waypoints ends on the approach point above next_scan (eq. 25); the scan
+      // pose itself is reached from there along the torch axis.
+      wr.transit = transit_waypoints(end, next_scan, opt.transit);
+      wr.transit.push_back(next_scan);
+      all_ok = all_ok && wr.arc_off_for_transit;
+    }
+    report.welds.push_back(std::move(wr));
+    if (!finished) break;  // a weld that faulted stops the job (the supervisor latched)
+  }
+  report.completed = all_ok && report.welds.size() == welds.size();
+  return true;
+}
+
+}  // namespace seamtrack::runtime
