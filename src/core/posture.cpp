@@ -1,5 +1,7 @@
 #include "seamtrack/core/posture.hpp"
 
+#include "seamtrack/core/job_motion.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -202,6 +204,11 @@ PathBuilder::PathBuilder(const PathBuilderConfig& cfg)
       !std::isfinite(cfg.torch.pitch_mm)) {
     throw std::invalid_argument("PathBuilderConfig.torch must be finite");
   }
+  if (!std::isfinite(cfg.change_at_mm) || !std::isfinite(cfg.torch_after.travel_rad) ||
+      !std::isfinite(cfg.torch_after.work_rad) || !std::isfinite(cfg.torch_after.pitch_mm) ||
+      !std::isfinite(cfg.change_blend_mm) || cfg.change_blend_mm < 0) {
+    throw std::invalid_argument("PathBuilderConfig: the posture change (change_at_mm, torch_after, change_blend_mm >= 0) must be finite");
+  }
   n_ = static_cast<std::uint64_t>(2 * cfg.fit_neighbours + 1);
   const auto n = static_cast<std::size_t>(n_);
   ring_.resize(n);
@@ -387,7 +394,9 @@ void PathBuilder::emit_up_to(std::uint64_t last_seq) noexcept {
     pp.s_mm = s_total_;
     pp.t_s = sp.t_s;
     pp.path = make_transform(post.r, pos);
-    pp.target = pp.path * offset_;
+    pp.target = pp.path * (cfg_.change_at_mm < 0 ? offset_
+                                                  : tracking_offset(torch_angles_at(cfg_.torch, cfg_.torch_after, s_total_,
+                                                                                    cfg_.change_at_mm, cfg_.change_blend_mm)));
     release(pp);
   }
   next_emit_ = last_seq + 1;

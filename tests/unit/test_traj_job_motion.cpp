@@ -5,10 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+#include <vector>
 
 namespace seamtrack {
 namespace {
@@ -83,6 +85,45 @@ TEST(TrajPostureChange, AnglesSwitchSmoothlyAroundTheChangePoint) {
   // No blend: a step at the change point.
   EXPECT_DOUBLE_EQ(torch_angles_at(a, b, 99.99, 100, 0).work_rad, 0);
   EXPECT_DOUBLE_EQ(torch_angles_at(a, b, 100, 100, 0).work_rad, b.work_rad);
+}
+
+TEST(TrajPostureChange, ThePathBuilderChangesTheTorchAnglesAtXm) {
+  // A straight fillet-like seam along +X, the torch changing from a 10 deg push to a 20 deg
+  // drag with a 30 deg work angle at 60 mm of path.
+  PathBuilderConfig cfg;
+  cfg.torch = TorchAngles{10 * kDeg, 0, 12};
+  cfg.torch_after = TorchAngles{-20 * kDeg, 30 * kDeg, 12};
+  cfg.change_at_mm = 60;
+  cfg.change_blend_mm = 10;
+  PathBuilder b(cfg);
+  std::vector<PathPoint> out;
+  for (int i = 0; i <= 150; ++i) {
+    SeamPoint sp;
+    sp.t_s = i * 0.1;
+    sp.p_mm = Vec3(i * 1.0, 0, 0);
+    sp.side_l = Vec3(0, 1, 1);
+    sp.side_r = Vec3(0, -1, 1);
+    b.push(sp);
+    for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  }
+  b.flush();
+  for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  ASSERT_GT(out.size(), 100u);
+  for (const PathPoint& pp : out) {
+    const double s = pp.s_mm;
+    const Transform expect = pp.path * tracking_offset(torch_angles_at(cfg.torch, cfg.torch_after, s, 60, 10));
+    EXPECT_LT((pp.target.translation() - expect.translation()).norm(), 1e-9) << "s = " << s;
+    // The torch axis against the path's: the travel angle before, the other set after.
+    const double tilt = std::acos(std::clamp(pp.target.linear().col(2).dot(pp.path.linear().col(2)), -1.0, 1.0));
+    if (s < 54) {
+      EXPECT_NEAR(tilt, 10 * kDeg, 1e-6) << "s = " << s;
+    }
+    if (s > 66) {
+      EXPECT_GT(tilt, 30 * kDeg) << "s = " << s;
+    }
+  }
+  cfg.change_blend_mm = -1;
+  EXPECT_THROW(PathBuilder{cfg}, std::invalid_argument);
 }
 
 TEST(TrajTransit, LiftCrossAtClearanceAndComeDownToTheApproachPoint) {

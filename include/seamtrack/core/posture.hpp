@@ -121,6 +121,12 @@ struct PathBuilderConfig {
   bool smooth_position = true; // P_i = the fitted position (false: the measured point)
   bool average_sides = true;   // n_l, n_r averaged (unit vectors) over the fit window
   TorchAngles torch{};
+  /// Posture change at x_m (MULTI Fig. 9, job files): from change_at_mm of path length on
+  /// (s_mm of the path points, from the first one), the torch angles become torch_after,
+  /// blended over change_blend_mm around it (torch_angles_at). change_at_mm < 0: no change.
+  double change_at_mm = -1;
+  TorchAngles torch_after{};
+  double change_blend_mm = 10;
   Vec3 z_hint{0, 0, -1};       // into the material, before the first posture (then: previous Z)
 };
 
