@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 function(seamtrack_unit_executable target)
   add_executable(${target} ${ARGN})
-  target_link_libraries(${target} PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> $<TARGET_NAME_IF_EXISTS:seamtrack_calib> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
+  target_link_libraries(${target} PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
                         ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
   target_compile_definitions(${target} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -13,12 +13,14 @@ function(seamtrack_unit_executable target)
 endfunction()
 file(GLOB SEAMTRACK_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 seamtrack_unit_executable(seamtrack_unit_tests ${SEAMTRACK_UNIT_TEST_SOURCES})
+target_link_libraries(seamtrack_unit_tests PRIVATE $<TARGET_NAME_IF_EXISTS:seamtrack_calib>)
 gtest_discover_tests(seamtrack_unit_tests TEST_PREFIX "unit." DISCOVERY_TIMEOUT 60
                      PROPERTIES LABELS "unit")
 
 # For the TSan pass of tools/test only: the unit tests of the concurrent parts (queues, slots,
 # clocks, threads, logging, the simulated cell, the pipeline in lockstep, the supervisor, the
-# control socket), so that a TSan build compiles these 13 test files rather than all of unit/.
+# control socket), so that a TSan build compiles these 13 test files rather than all of unit/,
+# and not the calibration library.
 if(SEAMTRACK_SANITIZE STREQUAL "thread")
   file(GLOB SEAMTRACK_CONCURRENCY_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_rt_*.cpp)
   foreach(f IN ITEMS logging sim_cell sim_robot pipeline safety control_socket)
