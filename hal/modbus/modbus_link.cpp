@@ -33,6 +33,19 @@ modbus_t* new_context(const Endpoint& ep, std::string& error) {
   return ctx;
 }
 
+std::string open_pair(const Endpoint& ep, const std::string& who, const char* second_purpose, const char* peer,
+                      modbus_t*& io, modbus_t*& second) {
+  std::string err;
+  if (!(io = new_context(ep, err)) || !(second = new_context(ep, err))) return who + ": " + err;
+  const std::string where = ep.host + ":" + std::to_string(ep.port);
+  if (modbus_connect(io) != 0)
+    return who + ": cannot connect to " + where + " (" + modbus_strerror(errno) + "; " + who + ".host / port)";
+  if (modbus_connect(second) != 0)
+    return who + ": cannot open the second (" + second_purpose + ") connection to " + where + " (" +
+           modbus_strerror(errno) + "; " + peer + " must accept two clients)";
+  return "";
+}
+
 void free_context(modbus_t*& ctx) noexcept {
   if (ctx == nullptr) return;
   modbus_close(ctx);

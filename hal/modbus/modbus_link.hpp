@@ -22,6 +22,12 @@ struct Endpoint {
 
 /// A configured, unconnected context (start-up: allocates); nullptr with `error` set.
 modbus_t* new_context(const Endpoint& ep, std::string& error);
+/// Start-up: both contexts of a backend, created and connected: `io` for the I/O thread and
+/// `second` for the stop / arc-off path. "" on success, else the message, which names `who`
+/// (the config section, e.g. "robot.modbus"), what the second connection is for and that
+/// `peer` must accept two clients.
+std::string open_pair(const Endpoint& ep, const std::string& who, const char* second_purpose, const char* peer,
+                      modbus_t*& io, modbus_t*& second);
 /// modbus_close + modbus_free; null is fine.
 void free_context(modbus_t*& ctx) noexcept;
 

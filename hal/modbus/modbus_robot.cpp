@@ -82,15 +82,9 @@ class ModbusRobot final : public Robot {
   StartupStatus connect() override {
     if (io_.joinable()) return StartupStatus::failure("robot.modbus: connect() called twice");
     const modbus::Endpoint ep{cfg_.host, cfg_.port, cfg_.unit_id, cfg_.response_timeout_s};
-    std::string err;
-    if (!(io_ctx_ = modbus::new_context(ep, err)) || !(stop_ctx_ = modbus::new_context(ep, err)))
-      return StartupStatus::failure("robot.modbus: " + err);
-    if (modbus_connect(io_ctx_) != 0)
-      return StartupStatus::failure("robot.modbus: cannot connect to " + where_ + " (" + modbus_strerror(errno) +
-                                    "; robot.modbus.host / port)");
-    if (modbus_connect(stop_ctx_) != 0)
-      return StartupStatus::failure("robot.modbus: cannot open the second (stop) connection to " + where_ + " (" +
-                                    modbus_strerror(errno) + "; the controller must accept two clients)");
+    if (const std::string err = modbus::open_pair(ep, "robot.modbus", "stop", "the controller", io_ctx_, stop_ctx_);
+        !err.empty())
+      return StartupStatus::failure(err);
     stop_up_ = true;
     socket_up_ = true;
     // One cycle here: every register block of the map must be accepted by the controller.

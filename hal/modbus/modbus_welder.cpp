@@ -42,15 +42,9 @@ class ModbusWelder final : public Welder {
   StartupStatus connect() override {
     if (io_.joinable()) return StartupStatus::failure("welder.modbus: connect() called twice");
     const modbus::Endpoint ep{cfg_.host, cfg_.port, cfg_.unit_id, cfg_.response_timeout_s};
-    std::string err;
-    if (!(io_ctx_ = modbus::new_context(ep, err)) || !(off_ctx_ = modbus::new_context(ep, err)))
-      return StartupStatus::failure("welder.modbus: " + err);
-    if (modbus_connect(io_ctx_) != 0)
-      return StartupStatus::failure("welder.modbus: cannot connect to " + where_ + " (" + modbus_strerror(errno) +
-                                    "; welder.modbus.host / port)");
-    if (modbus_connect(off_ctx_) != 0)
-      return StartupStatus::failure("welder.modbus: cannot open the second (arc-off) connection to " + where_ + " (" +
-                                    modbus_strerror(errno) + "; the power source must accept two clients)");
+    if (const std::string err = modbus::open_pair(ep, "welder.modbus", "arc-off", "the power source", io_ctx_, off_ctx_);
+        !err.empty())
+      return StartupStatus::failure(err);
     off_up_ = true;
     socket_up_ = true;
     last_answer_s_.store(clock_.now_s(), std::memory_order_release);
