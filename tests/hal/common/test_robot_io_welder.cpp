@@ -7,6 +7,8 @@
 
 #include <array>
 
+#include "alloc_counter.hpp"
+
 namespace {
 
 namespace cfg = seamtrack::config;
@@ -53,6 +55,32 @@ cfg::CellConfig io_cell(const std::string& block) {
       "io.yaml");
   EXPECT_TRUE(r.ok()) << (r.errors.empty() ? "" : r.errors.front().to_string());
   return r.config.value_or(cfg::CellConfig{});
+}
+
+TEST(RobotIoWelderAlloc, SwitchingAndStateAllocateNothing) {
+#if !SEAMTRACK_ALLOC_COUNTING
+  GTEST_SKIP() << "the sanitizer replaces operator new";
+#endif
+  const cfg::CellConfig cell = io_cell("    arc_on_output: 3\n    arc_fault_input: 5\n");
+  FakeIoRobot robot;
+  hal::WallClock clock;
+  std::string err;
+  auto w = hal::make_robot_io_welder(cell, robot, clock, err);
+  ASSERT_NE(w, nullptr) << err;
+  ASSERT_TRUE(w->connect());
+  seamtrack::test::AllocScope scope;
+  for (int k = 0; k < 200; ++k) {
+    const double now = k * 0.004;
+    if (k == 10) (void)w->arc_on(now);
+    if (k == 50) robot.ins[5] = true;
+    if (k == 60) (void)w->arc_off(now);
+    if (k == 80) robot.link_ = hal::RobotLink::disconnected;
+    if (k == 90) (void)w->arc_on(now);  // refused: link down
+    if (k == 100) robot.link_ = hal::RobotLink::connected;
+    (void)w->state(now);
+    (void)w->last_error();
+  }
+  EXPECT_EQ(scope.count(), 0);
 }
 
 TEST(RobotIoWelder, SwitchesTheOutputAndReadsTheFaultInput) {

@@ -4,7 +4,7 @@
 // code is the same, only the fd differs).
 #include "seamtrack/hal/backend_factories.hpp"
 #include "seamtrack/hal/socketcan.hpp"
-#include "test_support.hpp"
+#include "socketcan_test_support.hpp"
 
 #include <gtest/gtest.h>
 #include <linux/can/error.h>
@@ -26,19 +26,7 @@ namespace can = seamtrack::hal::can;
 using seamtrack::test::kMinimalCell;
 using seamtrack::test::replaced;
 using namespace std::chrono_literals;
-
-cfg::LoadResult load_can(const std::string& socketcan_block) {
-  return cfg::parse_cell_config(replaced(kMinimalCell, "welder:\n  backend: sim\n",
-                                         "welder:\n  backend: socketcan\n  socketcan:\n" + socketcan_block),
-                                "can.yaml");
-}
-
-cfg::SocketCanWelderConfig can_config(const std::string& extra = "") {
-  const auto r = load_can("    interface: can0\n    node_id: 5\n    heartbeat_period_ms: 10\n    status_timeout_ms: 100\n" +
-                          extra);
-  EXPECT_TRUE(r.ok()) << (r.errors.empty() ? "" : r.errors.front().to_string());
-  return r.config ? *r.config->welder.socketcan : cfg::SocketCanWelderConfig{};
-}
+using namespace seamtrack::test::socketcan;
 
 TEST(SocketCanConfig, IdsDefaultFromTheNodeId) {
   const cfg::SocketCanWelderConfig c = can_config();
@@ -94,14 +82,6 @@ TEST(SocketCanFrames, ArcCommandsAndHeartbeat) {
   EXPECT_EQ(hb.data[0], 200);
 }
 
-can_frame status_frame(canid_t id, std::uint8_t bits, std::uint8_t len = 2) {
-  can_frame f{};
-  f.can_id = id;
-  f.len = len;
-  f.data[0] = bits;
-  return f;
-}
-
 TEST(SocketCanFrames, StatusErrorAndOtherFrames) {
   const cfg::SocketCanWelderConfig c = can_config();
   can::Decoded d = can::decode_frame(c, status_frame(0x185, 0b01));
@@ -137,84 +117,6 @@ TEST(SocketCanOpen, AMissingInterfaceIsNamed) {
   std::string ferr;
   EXPECT_EQ(hal::make_socketcan_welder(*r.config, clock, ferr), nullptr);
   EXPECT_NE(ferr.find("no CAN interface 'nosuchcan7'"), std::string::npos) << ferr;
-}
-
-// The other end of the bus: records what we send, answers with status frames every 5 ms
-// whose arc bit follows the last arc command (unless told otherwise).
-class FakePowerSource {
- public:
-  FakePowerSource(const cfg::SocketCanWelderConfig& c, int fd) : c_(c), fd_(fd) {
-    thread_ = std::thread([this] { run(); });
-  }
-  ~FakePowerSource() {
-    stop_ = true;
-    thread_.join();
-    if (fd_ >= 0) close(fd_);
-  }
-  std::vector<can_frame> received() {
-    std::lock_guard lk(m_);
-    return rx_;
-  }
-  std::atomic<bool> send_status{true}, fault{false}, inject_bus_error{false}, close_now{false};
-
- private:
-  void run() {
-    auto next = std::chrono::steady_clock::now();
-    bool arc = false;
-    while (!stop_) {
-      if (close_now) {
-        close(fd_);
-        fd_ = -1;
-        return;
-      }
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, 2) > 0) {
-        can_frame f{};
-        if (recv(fd_, &f, sizeof f, 0) == static_cast<ssize_t>(sizeof f)) {
-          if (f.can_id == static_cast<canid_t>(c_.command_id)) arc = f.data[0] == c_.arc_on_data[0];
-          std::lock_guard lk(m_);
-          rx_.push_back(f);
-        }
-      }
-      if (inject_bus_error.exchange(false)) {
-        can_frame e{};
-        e.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
-        e.len = CAN_ERR_DLC;
-        (void)send(fd_, &e, sizeof e, MSG_NOSIGNAL);
-      }
-      if (send_status && std::chrono::steady_clock::now() >= next) {
-        next += 5ms;
-        const can_frame s = status_frame(static_cast<canid_t>(c_.status_id), static_cast<std::uint8_t>((arc ? 1 : 0) | (fault ? 2 : 0)));
-        (void)send(fd_, &s, sizeof s, MSG_NOSIGNAL);
-      }
-    }
-  }
-  cfg::SocketCanWelderConfig c_;
-  int fd_;
-  std::atomic<bool> stop_{false};
-  std::mutex m_;
-  std::vector<can_frame> rx_;
-  std::thread thread_;
-};
-
-struct Bus {
-  int ours = -1, theirs = -1;
-  Bus() {
-    int sv[2];
-    EXPECT_EQ(socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0, sv), 0);
-    ours = sv[0];
-    theirs = sv[1];
-  }
-};
-
-template <class Pred>
-bool wait_for(Pred p, std::chrono::milliseconds limit = 1000ms) {
-  const auto until = std::chrono::steady_clock::now() + limit;
-  while (!p()) {
-    if (std::chrono::steady_clock::now() > until) return false;
-    std::this_thread::sleep_for(1ms);
-  }
-  return true;
 }
 
 TEST(SocketCanWelder, SwitchesTheArcAndSendsHeartbeats) {
