@@ -141,13 +141,6 @@ void* AravisCamera::native_device() const noexcept {
   return camera_ ? static_cast<void*>(arv_camera_get_device(cam_of(camera_))) : nullptr;
 }
 
-void AravisCamera::set_error(const char* fmt, ...) noexcept {
-  va_list ap;
-  va_start(ap, fmt);
-  std::vsnprintf(error_.data(), error_.size(), fmt, ap);
-  va_end(ap);
-}
-
 void AravisCamera::close() noexcept {
   stop();
   if (camera_) {
@@ -362,7 +355,7 @@ StartupStatus AravisCamera::start() {
     return StartupStatus::failure("camera.aravis: cannot start the acquisition: " + why);
   }
   ids_.reset();
-  error_[0] = '\0';
+  error_.clear();
   streaming_ = true;
   return StartupStatus::success();
 }
@@ -393,16 +386,16 @@ CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta)
     return st;
   };
   if (!streaming_ || !stream_) {
-    set_error("camera.aravis: grab() while not streaming (before start() or after stop())");
+    error_.set("camera.aravis: grab() while not streaming (before start() or after stop())");
     return fail(CameraStatus::not_streaming);
   }
   if (control_lost_.load(std::memory_order_acquire)) {
-    set_error("camera.aravis: control of camera '%s' lost (cable, power, or another application took it)",
+    error_.set("camera.aravis: control of camera '%s' lost (cable, power, or another application took it)",
               cfg_.device_id.c_str());
     return fail(CameraStatus::disconnected);
   }
   if (dst.width != width_ || dst.height != height_ || dst.empty()) {
-    set_error("camera.aravis: the destination image is %dx%d, expected %dx%d", dst.width, dst.height, width_,
+    error_.set("camera.aravis: the destination image is %dx%d, expected %dx%d", dst.width, dst.height, width_,
               height_);
     return fail(CameraStatus::error);
   }
@@ -412,15 +405,15 @@ CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta)
                             : arv_stream_try_pop_buffer(st);
   if (b == nullptr) {
     if (control_lost_.load(std::memory_order_acquire)) {
-      set_error("camera.aravis: control of camera '%s' lost (cable, power, or another application took it)",
+      error_.set("camera.aravis: control of camera '%s' lost (cable, power, or another application took it)",
                 cfg_.device_id.c_str());
       return fail(CameraStatus::disconnected);
     }
     if (settings_.hardware_trigger)
-      set_error("camera.aravis: no frame before the deadline (%.1f ms; waiting for a trigger on %s)",
+      error_.set("camera.aravis: no frame before the deadline (%.1f ms; waiting for a trigger on %s)",
                 left_s > 0 ? left_s * 1e3 : 0.0, cfg_.trigger_source.c_str());
     else
-      set_error("camera.aravis: no frame before the deadline (%.1f ms; free run at %g Hz)",
+      error_.set("camera.aravis: no frame before the deadline (%.1f ms; free run at %g Hz)",
                 left_s > 0 ? left_s * 1e3 : 0.0, settings_.frame_rate_hz);
     return fail(CameraStatus::timeout);
   }
@@ -435,7 +428,7 @@ CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta)
   CameraStatus result = CameraStatus::ok;
   const ArvBufferStatus bs = arv_buffer_get_status(b);
   if (bs != ARV_BUFFER_STATUS_SUCCESS) {
-    set_error("camera.aravis: frame %llu incomplete: %s", static_cast<unsigned long long>(meta.sequence),
+    error_.set("camera.aravis: frame %llu incomplete: %s", static_cast<unsigned long long>(meta.sequence),
               status_text(bs));
     result = CameraStatus::error;
   } else {
@@ -443,11 +436,11 @@ CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta)
     const int bw = arv_buffer_get_image_width(b), bh = arv_buffer_get_image_height(b);
     const ArvPixelFormat bpf = arv_buffer_get_image_pixel_format(b);
     if (pt != ARV_BUFFER_PAYLOAD_TYPE_IMAGE && pt != ARV_BUFFER_PAYLOAD_TYPE_EXTENDED_CHUNK_DATA) {
-      set_error("camera.aravis: frame %llu is not an image (payload type %d)",
+      error_.set("camera.aravis: frame %llu is not an image (payload type %d)",
                 static_cast<unsigned long long>(meta.sequence), static_cast<int>(pt));
       result = CameraStatus::error;
     } else if (bw != width_ || bh != height_ || bpf != arv_format_of(cfg_.pixel_format)) {
-      set_error("camera.aravis: frame %llu is %dx%d in pixel format 0x%08x, expected %dx%d in %s",
+      error_.set("camera.aravis: frame %llu is %dx%d in pixel format 0x%08x, expected %dx%d in %s",
                 static_cast<unsigned long long>(meta.sequence), bw, bh, static_cast<unsigned>(bpf), width_, height_,
                 config::to_string(cfg_.pixel_format));
       result = CameraStatus::error;
@@ -459,7 +452,7 @@ CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta)
       const std::size_t stride =
           static_cast<std::size_t>(width_ * bytes_per_pixel(raw_)) + static_cast<std::size_t>(xpad > 0 ? xpad : 0);
       if (!convert_to_mono8(raw_, data, size, width_, height_, stride, 0, 0, dst)) {
-        set_error("camera.aravis: frame %llu has %zu bytes, too few for %dx%d %s",
+        error_.set("camera.aravis: frame %llu has %zu bytes, too few for %dx%d %s",
                   static_cast<unsigned long long>(meta.sequence), size, width_, height_,
                   config::to_string(cfg_.pixel_format));
         result = CameraStatus::error;

@@ -9,6 +9,7 @@
 // lock of ours.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/hal/camera.hpp"
+#include "seamtrack/hal/error_text.hpp"
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/hal/frame_time.hpp"
 #include "seamtrack/hal/pixel_convert.hpp"
@@ -49,7 +50,7 @@ class AravisCamera final : public Camera {
   int width() const noexcept override { return width_; }
   int height() const noexcept override { return height_; }
   CameraStatus grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept override;
-  const char* last_error() const noexcept override { return error_.data(); }
+  const char* last_error() const noexcept override { return error_.c_str(); }
 
   // For tests and diagnostics (the Fake camera tests): the ArvCamera*, ArvDevice* and
   // ArvStream* (nullptr before open() / start()), as void* to keep glib out of this header.
@@ -71,7 +72,6 @@ class AravisCamera final : public Camera {
 
  private:
   void close() noexcept;
-  void set_error(const char* fmt, ...) noexcept __attribute__((format(printf, 2, 3)));
 
   Clock& clock_;
   config::AravisCameraConfig cfg_;
@@ -87,7 +87,7 @@ class AravisCamera final : public Camera {
   bool streaming_ = false;
   std::atomic<bool> control_lost_{false};
   FrameIdUnwrapper ids_;
-  std::array<char, 256> error_{};
+  ErrorText error_;  // written and read by the capture thread
 };
 
 }  // namespace seamtrack::hal

@@ -104,17 +104,4 @@ const char* error_class(int err) noexcept {
   }
 }
 
-const char* ErrorRing::format(const char* current, const char* fmt, ...) noexcept {
-  char tmp[kLen];
-  va_list ap;
-  va_start(ap, fmt);
-  std::vsnprintf(tmp, sizeof tmp, fmt, ap);
-  va_end(ap);
-  if (current != nullptr && std::strncmp(current, tmp, sizeof tmp) == 0) return current;
-  char* slot = buf_[next_ % kSlots];
-  ++next_;
-  std::memcpy(slot, tmp, sizeof tmp);
-  return slot;
-}
-
 }  // namespace seamtrack::hal::modbus

@@ -1,9 +1,11 @@
 #pragma once
 // What the modbus robot and welder share: a libmodbus context per thread, errno -> status,
-// and preallocated error texts.
+// (the preallocated error texts are hal/error_text.hpp).
 //
 // libmodbus contexts are not thread-safe: each is used by one thread at a time (the I/O
 // thread owns its own; the stop()/arc_off() path owns another, behind a try-lock).
+#include "seamtrack/hal/error_text.hpp"
+
 #include <modbus.h>
 
 #include <atomic>
@@ -40,30 +42,9 @@ bool is_peer_gone(int err) noexcept;
 /// A short name of the error class for messages.
 const char* error_class(int err) noexcept;
 
-/// Preallocated message texts written by one thread: format() fills the next of a few
-/// fixed buffers and returns it (a reader holding an older pointer keeps a valid text until
-/// the ring wraps). No allocation.
-class ErrorRing {
- public:
-  /// Formats into the next buffer; returns `current` unchanged when the text equals it.
-  const char* format(const char* current, const char* fmt, ...) noexcept __attribute__((format(printf, 3, 4)));
-
- private:
-  static constexpr int kSlots = 8;
-  static constexpr int kLen = 320;
-  char buf_[kSlots][kLen] = {};
-  unsigned next_ = 0;
-};
-
-/// The last error of a backend: one pointer, written by any of its threads.
-class LastError {
- public:
-  const char* get() const noexcept { return p_.load(std::memory_order_acquire); }
-  void set(const char* s) noexcept { p_.store(s, std::memory_order_release); }
-
- private:
-  std::atomic<const char*> p_{""};
-};
+// The error texts: seamtrack/hal/error_text.hpp.
+using hal::ErrorRing;
+using hal::LastError;
 
 /// Splits seconds into libmodbus' (sec, usec).
 void set_timeouts(modbus_t* ctx, double response_timeout_s) noexcept;

@@ -2,6 +2,7 @@
 #include "seamtrack/hal/tcp_robot.hpp"
 
 #include "seamtrack/hal/backend_factories.hpp"
+#include "seamtrack/hal/error_text.hpp"
 #include "seamtrack/runtime/latest_slot.hpp"
 
 #include <arpa/inet.h>
@@ -43,9 +44,6 @@ struct CommandSlot {
   double t_s = 0;
 };
 
-constexpr int kErrorSlots = 8;
-constexpr std::size_t kErrorLen = 200;
-
 }  // namespace
 
 struct TcpRobot::Impl {
@@ -79,9 +77,8 @@ struct TcpRobot::Impl {
 
   // last_error(): static strings from any thread, formatted ones from the I/O thread (a ring
   // of preallocated buffers, so a reader's pointer stays valid for the next few errors).
-  std::atomic<const char*> error{""};
-  char error_ring[kErrorSlots][kErrorLen] = {};
-  int error_next = 0;
+  LastError error;
+  ErrorRing error_ring;  // the I/O thread's
 
   // I/O thread only.
   int fd_cmd = -1, fd_state = -1;  // fd_state == fd_cmd when one connection carries both
@@ -103,13 +100,10 @@ struct TcpRobot::Impl {
   RobotLink raw_link() const { return static_cast<RobotLink>(link_raw.load(std::memory_order_acquire)); }
 
   void fail(const char* fmt, ...) __attribute__((format(printf, 2, 3))) {
-    char* buf = error_ring[error_next];
-    error_next = (error_next + 1) % kErrorSlots;
     va_list ap;
     va_start(ap, fmt);
-    std::vsnprintf(buf, kErrorLen, fmt, ap);
+    error.set(error_ring.vformat(error.get(), fmt, ap));
     va_end(ap);
-    error.store(buf, std::memory_order_release);
   }
 
   void wake() const noexcept {
@@ -301,7 +295,7 @@ struct TcpRobot::Impl {
     n_states.fetch_add(1, std::memory_order_relaxed);
     got_state_this_session = true;
     if (!ready && before != RobotLink::error) fail("%s", not_ready);
-    if (ready && before != RobotLink::connected) error.store("", std::memory_order_release);
+    if (ready && before != RobotLink::connected) error.set("");
     set_link(l);
   }
 
@@ -656,9 +650,8 @@ CommandStatus TcpRobot::send_twist(const Twist& cmd, double t_s) noexcept {
   if (!cmd.linear_mm_s.allFinite() || !cmd.angular_rad_s.allFinite() || !std::isfinite(t_s) ||
       cmd.linear_mm_s.norm() > m.cfg.max_linear_speed_mm_s * (1 + 1e-9) ||
       cmd.angular_rad_s.norm() > m.cfg.max_angular_speed_rad_s * (1 + 1e-9)) {
-    m.error.store("robot.tcp: twist rejected (not finite, or beyond robot.max_linear_speed_mm_s / "
-                  "max_angular_speed_deg_s): nothing sent",
-                  std::memory_order_release);
+    m.error.set("robot.tcp: twist rejected (not finite, or beyond robot.max_linear_speed_mm_s / "
+                "max_angular_speed_deg_s): nothing sent");
     return CommandStatus::rejected;
   }
   if (!m.session_up.load(std::memory_order_acquire)) return CommandStatus::link_down;
@@ -679,7 +672,7 @@ CommandStatus TcpRobot::stop(double) noexcept {
   return m.session_up.load(std::memory_order_acquire) ? CommandStatus::ok : CommandStatus::link_down;
 }
 
-const char* TcpRobot::last_error() const noexcept { return impl_->error.load(std::memory_order_acquire); }
+const char* TcpRobot::last_error() const noexcept { return impl_->error.get(); }
 
 IoStatus TcpRobot::set_digital_out(int index, bool value, double) noexcept {
   Impl& m = *impl_;

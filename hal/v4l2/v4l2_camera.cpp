@@ -130,13 +130,6 @@ V4l2Camera::V4l2Camera(const config::CellConfig& cell, Clock& clock)
 
 V4l2Camera::~V4l2Camera() { close(); }
 
-void V4l2Camera::set_error(const char* fmt, ...) noexcept {
-  va_list ap;
-  va_start(ap, fmt);
-  std::vsnprintf(error_.data(), error_.size(), fmt, ap);
-  va_end(ap);
-}
-
 StartupStatus V4l2Camera::fail(const std::string& what) {
   close();
   return StartupStatus::failure("camera.v4l2: " + what);
@@ -316,7 +309,7 @@ StartupStatus V4l2Camera::start() {
     return bad("VIDIOC_STREAMON: " + errno_text(e));
   }
   seq_.reset();
-  error_[0] = '\0';
+  error_.clear();
   streaming_ = true;
   return StartupStatus::success();
 }
@@ -343,11 +336,11 @@ CameraStatus V4l2Camera::grab(double deadline_s, Image8& dst, FrameMeta& meta) n
     return st;
   };
   if (!streaming_) {
-    set_error("camera.v4l2: grab() while not streaming (before start() or after stop())");
+    error_.set("camera.v4l2: grab() while not streaming (before start() or after stop())");
     return fail_with(CameraStatus::not_streaming);
   }
   if (dst.width != width_ || dst.height != height_ || dst.empty()) {
-    set_error("camera.v4l2: the destination image is %dx%d, expected %dx%d", dst.width, dst.height, width_, height_);
+    error_.set("camera.v4l2: the destination image is %dx%d, expected %dx%d", dst.width, dst.height, width_, height_);
     return fail_with(CameraStatus::error);
   }
   for (;;) {
@@ -365,25 +358,25 @@ CameraStatus V4l2Camera::grab(double deadline_s, Image8& dst, FrameMeta& meta) n
       }
       CameraStatus result = CameraStatus::ok;
       if (b.index >= buffers_.size()) {
-        set_error("camera.v4l2: the driver returned buffer %u of %zu", b.index, buffers_.size());
+        error_.set("camera.v4l2: the driver returned buffer %u of %zu", b.index, buffers_.size());
         return fail_with(CameraStatus::error);
       }
       if (b.flags & V4L2_BUF_FLAG_ERROR) {
-        set_error("camera.v4l2: frame %llu flagged as corrupt by the driver (V4L2_BUF_FLAG_ERROR)",
+        error_.set("camera.v4l2: frame %llu flagged as corrupt by the driver (V4L2_BUF_FLAG_ERROR)",
                   static_cast<unsigned long long>(meta.sequence));
         result = CameraStatus::error;
       } else if (b.bytesused < image_bytes_) {
-        set_error("camera.v4l2: frame %llu incomplete: %u of %zu bytes", static_cast<unsigned long long>(meta.sequence),
+        error_.set("camera.v4l2: frame %llu incomplete: %u of %zu bytes", static_cast<unsigned long long>(meta.sequence),
                   b.bytesused, image_bytes_);
         result = CameraStatus::error;
       } else if (!convert_to_mono8(raw_, static_cast<const std::uint8_t*>(buffers_[b.index].start), b.bytesused,
                                    sensor_w_, sensor_h_, stride_, settings_.roi_x_px, settings_.roi_y_px, dst)) {
-        set_error("camera.v4l2: frame %llu cannot be converted", static_cast<unsigned long long>(meta.sequence));
+        error_.set("camera.v4l2: frame %llu cannot be converted", static_cast<unsigned long long>(meta.sequence));
         result = CameraStatus::error;
       }
       if (xioctl(fd_, VIDIOC_QBUF, &b) != 0 && result == CameraStatus::ok) {
         const int e = errno;
-        set_error("camera.v4l2: cannot queue the buffer again (VIDIOC_QBUF: %s)", std::strerror(e));
+        error_.set("camera.v4l2: cannot queue the buffer again (VIDIOC_QBUF: %s)", std::strerror(e));
         result = e == ENODEV ? CameraStatus::disconnected : CameraStatus::error;
       }
       meta.status = result;
@@ -391,27 +384,27 @@ CameraStatus V4l2Camera::grab(double deadline_s, Image8& dst, FrameMeta& meta) n
     }
     const int e = errno;
     if (e == ENODEV) {
-      set_error("camera.v4l2: %s is gone (unplugged?)", cfg_.device.c_str());
+      error_.set("camera.v4l2: %s is gone (unplugged?)", cfg_.device.c_str());
       return fail_with(CameraStatus::disconnected);
     }
     if (e != EAGAIN) {
-      set_error("camera.v4l2: VIDIOC_DQBUF: %s", std::strerror(e));
+      error_.set("camera.v4l2: VIDIOC_DQBUF: %s", std::strerror(e));
       return fail_with(CameraStatus::error);
     }
     const double left = deadline_s - clock_.now_s();
     if (left <= 0) {
-      set_error("camera.v4l2: no frame before the deadline (free run at %g Hz)", settings_.frame_rate_hz);
+      error_.set("camera.v4l2: no frame before the deadline (free run at %g Hz)", settings_.frame_rate_hz);
       return fail_with(CameraStatus::timeout);
     }
     pollfd p{fd_, POLLIN, 0};
     const int ms = static_cast<int>(std::ceil(left * 1e3));
     const int r = ::poll(&p, 1, ms);
     if (r < 0 && errno != EINTR) {
-      set_error("camera.v4l2: poll: %s", std::strerror(errno));
+      error_.set("camera.v4l2: poll: %s", std::strerror(errno));
       return fail_with(CameraStatus::error);
     }
     if (r > 0 && (p.revents & (POLLERR | POLLHUP | POLLNVAL)) && !(p.revents & POLLIN)) {
-      set_error("camera.v4l2: %s reported an error or hang-up (unplugged?)", cfg_.device.c_str());
+      error_.set("camera.v4l2: %s reported an error or hang-up (unplugged?)", cfg_.device.c_str());
       return fail_with((p.revents & POLLHUP) ? CameraStatus::disconnected : CameraStatus::error);
     }
   }

@@ -10,6 +10,7 @@
 // allocation, no exceptions, no locks.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/hal/camera.hpp"
+#include "seamtrack/hal/error_text.hpp"
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/hal/pixel_convert.hpp"
 
@@ -64,7 +65,7 @@ class V4l2Camera final : public Camera {
   int width() const noexcept override { return width_; }
   int height() const noexcept override { return height_; }
   CameraStatus grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept override;
-  const char* last_error() const noexcept override { return error_.data(); }
+  const char* last_error() const noexcept override { return error_.c_str(); }
 
  private:
   struct Mapped {
@@ -73,7 +74,6 @@ class V4l2Camera final : public Camera {
   };
   void close() noexcept;
   void unmap() noexcept;
-  void set_error(const char* fmt, ...) noexcept __attribute__((format(printf, 2, 3)));
   StartupStatus fail(const std::string& what);
 
   Clock& clock_;
@@ -88,7 +88,7 @@ class V4l2Camera final : public Camera {
   std::vector<Mapped> buffers_;
   bool streaming_ = false;
   SequenceUnwrapper seq_;
-  std::array<char, 256> error_{};
+  ErrorText error_;  // written and read by the capture thread
 };
 
 }  // namespace seamtrack::hal
