@@ -35,7 +35,7 @@ endif()
 
 # ---- dependencies (all from Debian packages; see tools/install-deps) ----
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d ximgproc)
 find_package(yaml-cpp REQUIRED)
 find_package(fmt REQUIRED)
 find_package(spdlog REQUIRED)
@@ -73,6 +73,19 @@ target_include_directories(seamtrack_calib SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(seamtrack_calib PUBLIC seamtrack_core seamtrack_extract opencv_core opencv_imgproc opencv_calib3d
                       PRIVATE yaml-cpp seamtrack_warnings)
 
+# ---- recon: offline seam reconstruction from a segmented laser scan (issue 10); pure code on
+# the scan files' text, cv::Mat and Eigen, no threads, clocks or file I/O (the CLI reads the
+# files). OpenCV contrib's ximgproc gives the Zhang-Suen thinning. seamtrack_recon_sim: simulated
+# scans of the simulator's workpieces (the tests and `seamtrack scan-sim`). ----
+file(GLOB SEAMTRACK_RECON_SOURCES CONFIGURE_DEPENDS src/recon/*.cpp)
+add_library(seamtrack_recon STATIC ${SEAMTRACK_RECON_SOURCES})
+target_include_directories(seamtrack_recon SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(seamtrack_recon PUBLIC seamtrack_core seamtrack_config opencv_core opencv_imgproc opencv_ximgproc
+                      PRIVATE yaml-cpp seamtrack_warnings)
+file(GLOB SEAMTRACK_RECON_SIM_SOURCES CONFIGURE_DEPENDS src/recon/sim/*.cpp)
+add_library(seamtrack_recon_sim STATIC ${SEAMTRACK_RECON_SIM_SOURCES})
+target_link_libraries(seamtrack_recon_sim PUBLIC seamtrack_recon seamtrack_hal_sim PRIVATE seamtrack_warnings)
+
 # ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
@@ -103,7 +116,7 @@ add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
-target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib ${OpenCV_LIBS} CLI11::CLI11
+target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_recon seamtrack_recon_sim ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
 
 # ---- install (cmake --install; the .deb below packs the same tree) ----

@@ -70,3 +70,15 @@ if(SEAMTRACK_ALLOC_TEST_SOURCES)
   target_include_directories(seamtrack_alloc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   gtest_discover_tests(seamtrack_alloc_tests TEST_PREFIX "alloc." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "alloc")
 endif()
+
+# Offline seam reconstruction (issue 10): stages, scan format errors and the accuracy on
+# simulated scans of a spatial lap joint and V-groove. Label "recon".
+file(GLOB SEAMTRACK_RECON_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/recon/*.cpp)
+if(SEAMTRACK_RECON_TEST_SOURCES)
+  add_executable(seamtrack_recon_tests ${SEAMTRACK_RECON_TEST_SOURCES})
+  target_link_libraries(seamtrack_recon_tests PRIVATE seamtrack_recon_sim seamtrack_recon seamtrack_hal_sim seamtrack_config
+                        seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
+  target_compile_definitions(seamtrack_recon_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_include_directories(seamtrack_recon_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+  gtest_discover_tests(seamtrack_recon_tests TEST_PREFIX "recon." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "recon")
+endif()
