@@ -162,7 +162,11 @@ std::optional<BSpline> BSpline::fit(const std::vector<double>& t, const std::vec
   Eigen::MatrixX3d Y(static_cast<Eigen::Index>(n), 3);
   for (std::size_t i = 0; i < n; ++i) Y.row(static_cast<Eigen::Index>(i)) = y[i].transpose();
   const Eigen::SparseMatrix<double> At = A.transpose();
-  Eigen::SparseMatrix<double> N = At * A + 1e-9 * (Eigen::SparseMatrix<double>(D.transpose()) * D);
+  Eigen::SparseMatrix<double> AtA = At * A;
+  double trace = 0;
+  for (int k = 0; k < K; ++k) trace += AtA.coeff(k, k);
+  // A light second-difference ridge: a span without data becomes straight instead of singular.
+  Eigen::SparseMatrix<double> N = AtA + (1e-4 * trace / K) * (Eigen::SparseMatrix<double>(D.transpose()) * D);
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
   if (solver.info() != Eigen::Success) return fail("B-spline: the normal equations are singular");
   const Eigen::MatrixX3d C = solver.solve(At * Y);
@@ -184,8 +188,11 @@ Vec3 BSpline::eval(double t, int deriv) const {
 }
 
 Vec3 BSpline::point(double t) const {
-  if (t < t0_) return eval(t0_, 0) + eval(t0_, 1) * (t - t0_);
-  if (t > t1_) return eval(t1_, 0) + eval(t1_, 1) * (t - t1_);
+  // Outside: along the chord of the last 2 mm (the end derivative of a least-squares B-spline
+  // with a control point every few data points follows the noise).
+  const double d = std::min(2.0, 0.25 * (t1_ - t0_));
+  if (t < t0_) return eval(t0_, 0) + (eval(t0_ + d, 0) - eval(t0_, 0)) / d * (t - t0_);
+  if (t > t1_) return eval(t1_, 0) + (eval(t1_, 0) - eval(t1_ - d, 0)) / d * (t - t1_);
   return eval(t, 0);
 }
 Vec3 BSpline::d1(double t) const { return eval(std::clamp(t, t0_, t1_), 1); }
@@ -278,17 +285,24 @@ Stats stats_of(const std::vector<double>& v) {
 }
 
 double nearest_parameter(const Curve& c, const Vec3& p, double t0) {
+  // Damped Newton on (C(t) - p) . C'(t) = 0: a step is halved until the distance does not grow.
   double t = t0;
-  for (int it = 0; it < 20; ++it) {
+  double dist = (c.point(t) - p).squaredNorm();
+  for (int it = 0; it < 30; ++it) {
     const Vec3 r = c.point(t) - p, d1 = c.d1(t), d2 = c.d2(t);
     const double g = r.dot(d1), gp = d1.squaredNorm() + r.dot(d2);
-    const double step = gp > 1e-9 ? g / gp : g;
-    const double tn = std::clamp(t - std::clamp(step, -5.0, 5.0), t0 - 50, t0 + 50);
-    if (std::abs(tn - t) < 1e-10) {
-      t = tn;
-      break;
+    double step = std::clamp(gp > 1e-9 ? g / gp : g / std::max(d1.squaredNorm(), 1e-9), -5.0, 5.0);
+    double tn = t, dn = dist;
+    for (int h = 0; h < 12; ++h, step *= 0.5) {
+      tn = std::clamp(t - step, t0 - 50, t0 + 50);
+      dn = (c.point(tn) - p).squaredNorm();
+      if (dn <= dist) break;
     }
+    if (dn > dist) break;
+    const bool done = std::abs(tn - t) < 1e-10;
     t = tn;
+    dist = dn;
+    if (done) break;
   }
   return t;
 }
@@ -466,32 +480,41 @@ bool reconstruct(const Cloud& cloud, const ReconParams& prm, SeamModel& out, std
   out.otsu_threshold = st.otsu_threshold;
   out.components_found = st.components_found;
   out.components_kept = st.components_kept;
-  EdgePoints ep = edge_points(cloud, st.thin, prm.joint, prm.up, prm.edge);
+  EdgeParams eprm = prm.edge;
+  if (prm.joint == config::JointType::lap && prm.thickness_mm > 0) {
+    eprm.min_step_mm = std::min(eprm.min_step_mm, 0.5 * prm.thickness_mm);
+  }
+  EdgePoints ep = edge_points(cloud, st.thin, prm.joint, prm.up, eprm);
   if (ep.size() < 20) {
     error = "the image processing found the seam in " + std::to_string(ep.size()) +
             " profiles (at least 20 needed): not a " + std::string(prm.joint == config::JointType::lap ? "lap" : "v_groove") +
             " joint, or the profiles do not cross it";
     return false;
   }
-  // Outliers: edge points far from a first fit of the seam (always the smoothing spline: a
-  // B-spline with a control point every few points would follow a wild point), twice.
+  // Outliers: rows whose seam, a or b point lies far from a first fit of its curve (always the
+  // smoothing spline: a B-spline with a control point every few points would follow a wild
+  // point), twice.
   for (int pass = 0; pass < 2; ++pass) {
-    std::vector<double> sites;
-    std::string e;
-    CurveParams stiff = prm.curve;
-    stiff.kind = CurveKind::smoothing_spline;
-    auto c0 = fit_curve(ep.seam, stiff, &sites, &e);
-    if (!c0) {
-      error = e;
-      return false;
+    std::vector<char> bad(ep.size(), 0);
+    for (const std::vector<Vec3>* pts : {&ep.seam, &ep.a, &ep.b}) {
+      std::vector<double> sites;
+      std::string e;
+      CurveParams stiff = prm.curve;
+      stiff.kind = CurveKind::smoothing_spline;
+      auto c0 = fit_curve(*pts, stiff, &sites, &e);
+      if (!c0) {
+        error = e;
+        return false;
+      }
+      const std::vector<double> dev = fit_deviation(*c0, *pts, sites);
+      std::vector<double> sorted = dev;
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+      const double lim = std::max(prm.outlier_mm, 5 * sorted[sorted.size() / 2]);
+      for (std::size_t i = 0; i < dev.size(); ++i) bad[i] = static_cast<char>(bad[i] || dev[i] > lim);
     }
-    std::vector<double> dev = fit_deviation(*c0, ep.seam, sites);
-    std::vector<double> sorted = dev;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-    const double lim = std::max(prm.outlier_mm, 5 * sorted[sorted.size() / 2]);
     EdgePoints kept;
     for (std::size_t i = 0; i < ep.size(); ++i) {
-      if (dev[i] > lim) {
+      if (bad[i]) {
         ++out.edge_outliers;
         continue;
       }
@@ -630,14 +653,8 @@ bool reconstruct(const Cloud& cloud, const ReconParams& prm, SeamModel& out, std
     out.gap.push_back(g);
     gaps.push_back(g.gap_mm);
   }
-  {
-    Stats gs = stats_of(gaps);
-    double mn = std::numeric_limits<double>::infinity();
-    for (double g : gaps) mn = std::min(mn, g);
-    gs.max = *std::max_element(gaps.begin(), gaps.end());
-    out.gap_stats = gs;
-    (void)mn;
-  }
+  out.gap_stats = stats_of(gaps);
+  if (!gaps.empty()) out.gap_stats.max = *std::max_element(gaps.begin(), gaps.end());
   out.summary = summarise(*seam, ep.seam, sites, out.path);
   // Both curve kinds, for the comparison of Fig. 8-9.
   for (CurveKind k : {CurveKind::smoothing_spline, CurveKind::bspline}) {

@@ -103,6 +103,18 @@ TEST(ReconAccuracy, HeavierNoiseAndOtherSeeds) {
   }
 }
 
+TEST(ReconAccuracy, WithRobotPoseErrors) {
+  // The recorded segment-end poses off by 0.05 mm and 0.02 deg per axis (a good robot's
+  // repeatability): the figures are then bounded by the poses, not by the image.
+  ScanSimParams sp;
+  sp.pose_noise_mm = 0.05;
+  sp.pose_noise_deg = 0.02;
+  for (const char* s : {"lap-spatial-curve.yaml", "v-groove-spatial.yaml"}) {
+    SCOPED_TRACE(s);
+    expect_done_when(run_case({s, 0.3, 11}, CurveKind::smoothing_spline, sp));
+  }
+}
+
 TEST(ReconAccuracy, BSplineModel) {
   for (const char* s : {"lap-spatial-curve.yaml", "v-groove-spatial.yaml"}) {
     SCOPED_TRACE(s);
@@ -119,16 +131,13 @@ TEST(ReconAccuracy, BSplineModel) {
 }
 
 TEST(ReconAccuracy, AScanThatStopsOnTheWorkpieceHasNoEndPoints) {
-  ScanSimParams sp;
-  sp.overrun_mm = 0;
   const std::string src = SEAMTRACK_SOURCE_DIR;
   const config::LoadResult cell = config::load_cell_config(src + "/config/sim-cell.yaml");
   const sim::ScenarioLoad sc = sim::load_scenario(src + "/config/scenarios/v-groove-spatial.yaml");
   ASSERT_TRUE(cell.ok() && sc.ok());
   auto wp = workpiece_from_spec(sc.scenario->workpiece);
   ASSERT_TRUE(wp.ok());
-  sp.overrun_mm = -0.0;
-  ScanSimParams inside = sp;
+  ScanSimParams inside;
   inside.overrun_mm = 0;
   ScanSimResult r = simulate_scan(*wp.workpiece, cell.config->calibration.sensor_model(), inside);
   ASSERT_TRUE(r.ok());

@@ -97,6 +97,7 @@ struct EdgeParams {
   int fit_px = 30;          // points per side for the local line fits
   int skip_px = 2;          // next to the edge, not used in the fits
   double min_step_mm = 1.0; // lap: the smallest height step taken for the sheet's edge
+                            // (reconstruct() lowers it to half the sheet thickness)
 };
 
 /// The thinned image's pixels say where the seam is in each row; the cloud gives the 3D
@@ -132,12 +133,12 @@ class SmoothingSpline {
 
 /// Least-squares uniform cubic B-spline (RECON eq. 3-6): one control point per `m` data
 /// points (RECON §3.4: m = 5), control points solved with Eigen (sparse normal equations, a
-/// 1e-9 second-difference ridge so an empty span cannot make them singular).
+/// light second-difference ridge, 1e-4 of the mean diagonal, so an empty span stays straight).
 class BSpline {
  public:
   static std::optional<BSpline> fit(const std::vector<double>& t, const std::vector<Vec3>& y, int m,
                                     std::string* error = nullptr);
-  Vec3 point(double t) const;   // linear extrapolation outside [t_min, t_max]
+  Vec3 point(double t) const;   // outside [t_min, t_max]: along the chord of the last 2 mm
   Vec3 d1(double t) const;
   Vec3 d2(double t) const;
   double t_min() const { return t0_; }

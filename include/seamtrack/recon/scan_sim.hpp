@@ -29,6 +29,8 @@ struct ScanSimParams {
   double yaw_deg = 6;             // the sensor turned about the torch axis, alternating +/- per segment end
   double lap_gap_mm = 0.4;        // lap: mean gap under the upper sheet
   double lap_gap_wave_mm = 0.2;   // lap: amplitude of its variation along the seam
+  double pose_noise_mm = 0;       // std per axis of the error of each recorded segment-end pose (the
+  double pose_noise_deg = 0;      // robot's repeatability); the profiles come from the true poses
   std::uint64_t seed = 1;
   int width_px = 1536, height_px = 1024;
 };

@@ -151,77 +151,122 @@ bool write_plot(const std::string& file, const recon::SeamModel& m, const recon:
                 const recon::Accuracy* acc, const std::string& title) {
   std::ofstream out(file);
   if (!out) return false;
-  Eigen::Vector2d lo(std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()), hi = -lo;
-  auto grow = [&](const Vec3& p) {
-    lo = lo.cwiseMin(p.head<2>());
-    hi = hi.cwiseMax(p.head<2>());
-  };
-  for (const Vec3& p : m.edges.seam) grow(p);
-  for (const auto& p : m.path) grow(p.p);
-  for (const Vec3& p : m.start_edge_points) grow(p);
-  for (const Vec3& p : m.end_edge_points) grow(p);
   const double W = 960, M = 60, H1 = 620, H2 = 230, H3 = truth ? 230 : 0;
-  const Eigen::Vector2d ext = (hi - lo).cwiseMax(1.0);
-  const double k = std::min((W - 2 * M) / ext.x(), (H1 - 2 * M) / ext.y());
-  auto X = [&](const Vec3& p) { return M + (p.x() - lo.x()) * k; };
-  auto Y = [&](const Vec3& p) { return H1 - M - (p.y() - lo.y()) * k; };
   out << fmt::format("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" "
                      "font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
                      W, H1 + H2 + H3);
   out << fmt::format("<text x=\"{}\" y=\"18\" font-size=\"14\">{}</text>\n", M, title);
-  out << fmt::format("<text x=\"{}\" y=\"36\">top view, base x (right) / y (up), 1 mm = {:.2f} px: seam edge points "
-                     "(grey), workpiece edge points (violet), fitted {} (blue; lap top edge orange), truth (green, "
-                     "dashed), start/end (red circles, truth green crosses)</text>\n",
-                     M, k, recon::to_string(m.kind));
-  auto polyline = [&](auto begin, auto end, auto get, const char* colour, double width, const char* dash) {
-    out << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"" << width << "\"" << dash
-        << " points=\"";
-    for (auto it = begin; it != end; ++it) out << fmt::format("{:.1f},{:.1f} ", X(get(*it)), Y(get(*it)));
-    out << "\"/>\n";
+  out << fmt::format("<text x=\"{}\" y=\"36\">top view, base x (right) / y (up): seam edge points (grey), workpiece edge "
+                     "points and lines (violet), fitted {} (blue; lap top edge orange),</text>\n",
+                     M, recon::to_string(m.kind));
+  out << fmt::format("<text x=\"{}\" y=\"52\">truth (green, dashed), start/end (red circles; truth: green crosses); "
+                     "right: 8 mm around the start and the end</text>\n",
+                     M);
+  // A view maps base x-y to pixels: (ox + (x - x0) k, oy - (y - y0) k).
+  struct View {
+    double ox, oy, x0, y0, k;
   };
-  for (std::size_t i = 0; i < m.edges.seam.size(); i += 4) {
-    out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"1\" fill=\"#999999\"/>\n", X(m.edges.seam[i]),
-                       Y(m.edges.seam[i]));
-  }
-  for (const auto* v : {&m.start_edge_points, &m.end_edge_points}) {
-    for (std::size_t i = 0; i < v->size(); i += 3) {
-      out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"0.8\" fill=\"#9467bd\"/>\n", X((*v)[i]), Y((*v)[i]));
+  auto fit_view = [](Eigen::Vector2d lo2, Eigen::Vector2d hi2, double left, double top, double w, double h) {
+    const Eigen::Vector2d ext = (hi2 - lo2).cwiseMax(1e-3);
+    const double k = std::min(w / ext.x(), h / ext.y());
+    const Eigen::Vector2d c = 0.5 * (lo2 + hi2);
+    return View{left + w / 2, top + h / 2, c.x(), c.y(), k};
+  };
+  auto scene = [&](const View& v, bool detail) {
+    auto X = [&](const Vec3& p) { return v.ox + (p.x() - v.x0) * v.k; };
+    auto Y = [&](const Vec3& p) { return v.oy - (p.y() - v.y0) * v.k; };
+    auto polyline = [&](auto begin, auto end, auto get, const char* colour, double width, const char* dash) {
+      out << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"" << width << "\"" << dash
+          << " points=\"";
+      for (auto it = begin; it != end; ++it) out << fmt::format("{:.1f},{:.1f} ", X(get(*it)), Y(get(*it)));
+      out << "\"/>\n";
+    };
+    const std::size_t every = detail ? 1 : 4;
+    for (std::size_t i = 0; i < m.edges.seam.size(); i += every) {
+      out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"#999999\"/>\n", X(m.edges.seam[i]),
+                         Y(m.edges.seam[i]), detail ? 1.5 : 1.0);
+      if (detail && m.joint == config::JointType::lap) {
+        out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"1.5\" fill=\"#ffbb78\"/>\n", X(m.edges.a[i]),
+                           Y(m.edges.a[i]));
+      }
     }
-  }
-  const auto pget = [](const recon::PathPoint& p) { return p.p; };
-  const auto vget = [](const Vec3& p) { return p; };
-  if (truth) {
-    polyline(truth->seam.begin(), truth->seam.end(), vget, "#2ca02c", 3, " stroke-dasharray=\"6,4\"");
-    if (!truth->edge_a.empty()) polyline(truth->edge_a.begin(), truth->edge_a.end(), vget, "#2ca02c", 2, " stroke-dasharray=\"6,4\"");
-  }
-  if (m.joint == config::JointType::lap) {
-    polyline(m.edge_a_path.begin(), m.edge_a_path.end(), pget, "#ff7f0e", 1.2, "");
-  } else {
-    polyline(m.edge_a_path.begin(), m.edge_a_path.end(), pget, "#aec7e8", 1, "");
-    polyline(m.edge_b_path.begin(), m.edge_b_path.end(), pget, "#aec7e8", 1, "");
-  }
-  polyline(m.path.begin(), m.path.end(), pget, "#1f77b4", 1.5, "");
-  for (const auto* lines : {&m.start_lines, &m.end_lines}) {
-    for (const recon::Line3& l : *lines) {
-      const Vec3 a = l.point - 45 * l.dir, b = l.point + 45 * l.dir;
-      out << fmt::format("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"#9467bd\" stroke-width=\"0.8\"/>\n",
-                         X(a), Y(a), X(b), Y(b));
+    for (const auto* pts : {&m.start_edge_points, &m.end_edge_points}) {
+      for (std::size_t i = 0; i < pts->size(); i += detail ? 1 : 3) {
+        out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"#c5b0d5\"/>\n", X((*pts)[i]),
+                           Y((*pts)[i]), detail ? 1.5 : 0.8);
+      }
     }
-  }
-  auto mark = [&](const Vec3& p, const char* label) {
-    out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"none\" stroke=\"#d62728\" stroke-width=\"1.5\"/>\n"
-                       "<text x=\"{:.1f}\" y=\"{:.1f}\" fill=\"#d62728\">{}</text>\n",
-                       X(p), Y(p), X(p) + 9, Y(p) - 9, label);
+    const auto pget = [](const recon::PathPoint& p) { return p.p; };
+    const auto vget = [](const Vec3& p) { return p; };
+    if (truth) {
+      polyline(truth->seam.begin(), truth->seam.end(), vget, "#2ca02c", 3, " stroke-dasharray=\"6,4\"");
+      if (!truth->edge_a.empty()) {
+        polyline(truth->edge_a.begin(), truth->edge_a.end(), vget, "#2ca02c", 2, " stroke-dasharray=\"6,4\"");
+      }
+    }
+    if (m.joint == config::JointType::lap) {
+      polyline(m.edge_a_path.begin(), m.edge_a_path.end(), pget, "#ff7f0e", 1.2, "");
+    } else {
+      polyline(m.edge_a_path.begin(), m.edge_a_path.end(), pget, "#6baed6", 1, "");
+      polyline(m.edge_b_path.begin(), m.edge_b_path.end(), pget, "#6baed6", 1, "");
+    }
+    polyline(m.path.begin(), m.path.end(), pget, "#1f77b4", 1.5, "");
+    for (const auto* lines : {&m.start_lines, &m.end_lines}) {
+      for (const recon::Line3& l : *lines) {
+        const Vec3 a = l.point - 45 * l.dir, b = l.point + 45 * l.dir;
+        out << fmt::format("<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"#9467bd\" stroke-width=\"0.8\"/>\n",
+                           X(a), Y(a), X(b), Y(b));
+      }
+    }
+    auto mark = [&](const Vec3& p, const char* label) {
+      out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"6\" fill=\"none\" stroke=\"#d62728\" stroke-width=\"1.5\"/>\n"
+                         "<text x=\"{:.1f}\" y=\"{:.1f}\" fill=\"#d62728\">{}</text>\n",
+                         X(p), Y(p), X(p) + 9, Y(p) - 9, label);
+    };
+    auto cross = [&](const Vec3& p) {
+      out << fmt::format("<path d=\"M{0:.1f},{1:.1f} l8,8 m-8,0 l8,-8\" transform=\"translate(-4,-4)\" stroke=\"#2ca02c\" stroke-width=\"1.5\"/>\n",
+                         X(p), Y(p));
+    };
+    mark(m.start, "start");
+    mark(m.end, "end");
+    if (m.top_start) mark(*m.top_start, "top start");
+    if (m.top_end) mark(*m.top_end, "top end");
+    if (truth) {
+      cross(truth->start);
+      cross(truth->end);
+      if (truth->top_start) cross(*truth->top_start);
+      if (truth->top_end) cross(*truth->top_end);
+    }
   };
-  auto cross = [&](const Vec3& p) {
-    out << fmt::format("<path d=\"M{0:.1f},{1:.1f} l8,8 m-8,0 l8,-8\" transform=\"translate(-4,-4)\" stroke=\"#2ca02c\" stroke-width=\"1.5\"/>\n",
-                       X(p), Y(p));
-  };
-  mark(m.start, "start");
-  mark(m.end, "end");
-  if (truth) {
-    cross(truth->start);
-    cross(truth->end);
+  {
+    Eigen::Vector2d lo(std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()), hi = -lo;
+    for (const auto& p : m.path) {
+      lo = lo.cwiseMin(p.p.head<2>());
+      hi = hi.cwiseMax(p.p.head<2>());
+    }
+    for (const auto* pts : {&m.start_edge_points, &m.end_edge_points}) {
+      for (const Vec3& p : *pts) {
+        lo = lo.cwiseMin(p.head<2>());
+        hi = hi.cwiseMax(p.head<2>());
+      }
+    }
+    const double half = (W - 2 * M) / 2;
+    scene(fit_view(lo, hi, M, 70, half - 20, H1 - 100), false);
+    // Insets: 8 mm around the start and the end.
+    int id = 0;
+    const double ih = (H1 - 110) / 2;
+    for (const Vec3& c : {truth ? truth->start : m.start, truth ? truth->end : m.end}) {
+      const double left = M + half + 20, top = 70 + id * (ih + 30), w = half - 20;
+      const Eigen::Vector2d c2 = c.head<2>();
+      const View v = fit_view(c2 - Eigen::Vector2d(4, 4), c2 + Eigen::Vector2d(4, 4), left, top, w, ih);
+      out << fmt::format("<clipPath id=\"inset{0}\"><rect x=\"{1:.1f}\" y=\"{2:.1f}\" width=\"{3:.1f}\" height=\"{4:.1f}\"/></clipPath>\n"
+                         "<rect x=\"{1:.1f}\" y=\"{2:.1f}\" width=\"{3:.1f}\" height=\"{4:.1f}\" fill=\"none\" stroke=\"#cccccc\"/>\n"
+                         "<text x=\"{1:.1f}\" y=\"{5:.1f}\">{6}: 8 mm x 8 mm, 1 mm = {7:.0f} px</text>\n<g clip-path=\"url(#inset{0})\">\n",
+                         id, left, top, w, ih, top - 4, id == 0 ? "start" : "end", v.k);
+      scene(v, true);
+      out << "</g>\n";
+      ++id;
+    }
   }
   // Panel 2: the gap along the seam.
   auto axes = [&](double top, double h, const std::string& label, double vmin, double vmax, double smax) {
@@ -560,6 +605,8 @@ Run add_scan_sim(CLI::App& app) {
   sub->add_option("--yaw-deg", a->p.yaw_deg, "Sensor turned about the torch axis, alternating per segment end")->check(CLI::Range(0.0, 30.0))->capture_default_str();
   sub->add_option("--lap-gap-mm", a->p.lap_gap_mm, "Lap: mean gap under the upper sheet")->check(CLI::Range(0.0, 5.0))->capture_default_str();
   sub->add_option("--lap-gap-wave-mm", a->p.lap_gap_wave_mm, "Lap: amplitude of the gap's variation along the seam")->check(CLI::Range(0.0, 5.0))->capture_default_str();
+  sub->add_option("--pose-noise-mm", a->p.pose_noise_mm, "Error (std per axis) of each recorded segment-end position")->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  sub->add_option("--pose-noise-deg", a->p.pose_noise_deg, "Error (std per axis) of each recorded segment-end orientation")->check(CLI::Range(0.0, 10.0))->capture_default_str();
   sub->add_option("--seed", a->p.seed, "Noise seed")->capture_default_str();
   return [a] { return run_scan_sim(*a); };
 }

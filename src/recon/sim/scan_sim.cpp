@@ -12,6 +12,7 @@ namespace seamtrack::recon {
 namespace {
 constexpr double kDeg = std::numbers::pi / 180.0;
 constexpr std::uint64_t kNoiseStream = 0x5ca9;
+constexpr std::uint64_t kPoseStream = 0x9053;
 }  // namespace
 
 double sim_lap_gap(const ScanSimParams& p, double s_mm, double length_mm) {
@@ -82,8 +83,20 @@ ScanSimResult simulate_scan(const sim::Workpiece& wp, const SensorModel& sensor,
     const int n = static_cast<int>(std::lround(seg_len / prm.spacing_mm)) + (last ? 1 : 0);
     const double denom = last ? n - 1 : n;
     Segment seg;
-    seg.start_pose = A;
-    seg.end_pose = interpolate(A, B, (n - 1) / denom);
+    // The poses the robot reports: the true ones with the repeatability error.
+    auto recorded = [&](const Transform& truth, std::uint64_t which) {
+      if (prm.pose_noise_mm <= 0 && prm.pose_noise_deg <= 0) return truth;
+      const std::uint64_t base = 8 * (2 * static_cast<std::uint64_t>(k) + which);
+      auto g = [&](std::uint64_t i) { return sim::gaussian(prm.seed, kPoseStream, base + i); };
+      const Vec3 dt(g(0), g(1), g(2));
+      const Vec3 dr(g(3), g(4), g(5));
+      Transform rec = truth;
+      rec.translation() += prm.pose_noise_mm * dt;
+      rec.linear() = matrix_from_rotation_vector(prm.pose_noise_deg * kDeg * dr) * truth.linear();
+      return rec;
+    };
+    seg.start_pose = recorded(A, 0);
+    seg.end_pose = recorded(interpolate(A, B, (n - 1) / denom), 1);
     seg.file = "segment-" + std::to_string(1000 + k).substr(1) + ".csv";
     for (int j = 0; j < n; ++j, ++profile_index) {
       const double frac = j / denom;
