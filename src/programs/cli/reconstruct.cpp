@@ -165,6 +165,7 @@ bool write_plot(const std::string& file, const recon::SeamModel& m, const recon:
   // A view maps base x-y to pixels: (ox + (x - x0) k, oy - (y - y0) k).
   struct View {
     double ox, oy, x0, y0, k;
+    double half_mm = 1e9;  // draw only what lies this close (x and y) to (x0, y0)
   };
   auto fit_view = [](Eigen::Vector2d lo2, Eigen::Vector2d hi2, double left, double top, double w, double h) {
     const Eigen::Vector2d ext = (hi2 - lo2).cwiseMax(1e-3);
@@ -175,14 +176,25 @@ bool write_plot(const std::string& file, const recon::SeamModel& m, const recon:
   auto scene = [&](const View& v, bool detail) {
     auto X = [&](const Vec3& p) { return v.ox + (p.x() - v.x0) * v.k; };
     auto Y = [&](const Vec3& p) { return v.oy - (p.y() - v.y0) * v.k; };
+    auto in = [&](const Vec3& p) { return std::abs(p.x() - v.x0) < v.half_mm && std::abs(p.y() - v.y0) < v.half_mm; };
     auto polyline = [&](auto begin, auto end, auto get, const char* colour, double width, const char* dash) {
       out << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"" << width << "\"" << dash
           << " points=\"";
-      for (auto it = begin; it != end; ++it) out << fmt::format("{:.1f},{:.1f} ", X(get(*it)), Y(get(*it)));
+      // Every point within the view, at most one per pixel.
+      double lx = -1e9, ly = -1e9;
+      for (auto it = begin; it != end; ++it) {
+        if (!in(get(*it))) continue;
+        const double x = X(get(*it)), y = Y(get(*it));
+        if (std::abs(x - lx) < 1 && std::abs(y - ly) < 1 && std::next(it) != end) continue;
+        out << fmt::format("{:.1f},{:.1f} ", x, y);
+        lx = x;
+        ly = y;
+      }
       out << "\"/>\n";
     };
     const std::size_t every = detail ? 1 : 4;
     for (std::size_t i = 0; i < m.edges.seam.size(); i += every) {
+      if (!in(m.edges.seam[i])) continue;
       out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"#999999\"/>\n", X(m.edges.seam[i]),
                          Y(m.edges.seam[i]), detail ? 1.5 : 1.0);
       if (detail && m.joint == config::JointType::lap) {
@@ -192,6 +204,7 @@ bool write_plot(const std::string& file, const recon::SeamModel& m, const recon:
     }
     for (const auto* pts : {&m.start_edge_points, &m.end_edge_points}) {
       for (std::size_t i = 0; i < pts->size(); i += detail ? 1 : 3) {
+        if (!in((*pts)[i])) continue;
         out << fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"{}\" fill=\"#c5b0d5\"/>\n", X((*pts)[i]),
                            Y((*pts)[i]), detail ? 1.5 : 0.8);
       }
@@ -258,7 +271,8 @@ bool write_plot(const std::string& file, const recon::SeamModel& m, const recon:
     for (const Vec3& c : {truth ? truth->start : m.start, truth ? truth->end : m.end}) {
       const double left = M + half + 20, top = 70 + id * (ih + 30), w = half - 20;
       const Eigen::Vector2d c2 = c.head<2>();
-      const View v = fit_view(c2 - Eigen::Vector2d(4, 4), c2 + Eigen::Vector2d(4, 4), left, top, w, ih);
+      View v = fit_view(c2 - Eigen::Vector2d(4, 4), c2 + Eigen::Vector2d(4, 4), left, top, w, ih);
+      v.half_mm = 7;
       out << fmt::format("<clipPath id=\"inset{0}\"><rect x=\"{1:.1f}\" y=\"{2:.1f}\" width=\"{3:.1f}\" height=\"{4:.1f}\"/></clipPath>\n"
                          "<rect x=\"{1:.1f}\" y=\"{2:.1f}\" width=\"{3:.1f}\" height=\"{4:.1f}\" fill=\"none\" stroke=\"#cccccc\"/>\n"
                          "<text x=\"{1:.1f}\" y=\"{5:.1f}\">{6}: 8 mm x 8 mm, 1 mm = {7:.0f} px</text>\n<g clip-path=\"url(#inset{0})\">\n",
