@@ -48,7 +48,10 @@ inline can_frame status_frame(canid_t id, std::uint8_t bits, std::uint8_t len = 
 // whose arc bit follows the last arc command (unless told otherwise).
 class FakePowerSource {
  public:
-  FakePowerSource(const cfg::SocketCanWelderConfig& c, int fd) : c_(c), fd_(fd) {
+  /// status: whether it sends status frames from the start (set before its thread runs: a
+  /// frame sent before the test could switch them off would make connect() succeed).
+  FakePowerSource(const cfg::SocketCanWelderConfig& c, int fd, bool status = true) : c_(c), fd_(fd) {
+    send_status = status;
     rx_.reserve(4096);  // no allocation while a no-allocation test counts every thread's
     thread_ = std::thread([this] { run(); });
   }

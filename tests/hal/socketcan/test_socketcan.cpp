@@ -191,8 +191,7 @@ TEST(SocketCanWelder, ConnectFailsWithoutStatusFrames) {
   const cfg::SocketCanWelderConfig c = can_config();
   hal::WallClock clock;
   Bus bus;
-  FakePowerSource psu(c, bus.theirs);
-  psu.send_status = false;
+  FakePowerSource psu(c, bus.theirs, /*status=*/false);
   can::SocketCanWelder w(c, clock, bus.ours);
   const hal::StartupStatus s = w.connect();
   ASSERT_FALSE(s);
