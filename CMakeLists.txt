@@ -73,6 +73,23 @@ target_include_directories(seamtrack_calib SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(seamtrack_calib PUBLIC seamtrack_core seamtrack_extract opencv_core opencv_imgproc opencv_calib3d
                       PRIVATE yaml-cpp seamtrack_warnings)
 
+# ---- job: multi-seam job files (MULTI §3.2 Table 1, ASSY): typed, validated YAML; pure types ----
+file(GLOB_RECURSE SEAMTRACK_JOB_SOURCES CONFIGURE_DEPENDS src/job/*.cpp)
+add_library(seamtrack_job STATIC ${SEAMTRACK_JOB_SOURCES})
+target_link_libraries(seamtrack_job PUBLIC seamtrack_config seamtrack_core PRIVATE seamtrack_warnings)
+
+# ---- locate: workpiece localisation and assembly variations (MULTI §3.2.2, ASSY §3) with
+# Open3D; its headers stay in src/locate (the public headers use Eigen types only) ----
+find_package(Open3D QUIET)
+if(Open3D_FOUND)
+  file(GLOB_RECURSE SEAMTRACK_LOCATE_SOURCES CONFIGURE_DEPENDS src/locate/*.cpp)
+  add_library(seamtrack_locate STATIC ${SEAMTRACK_LOCATE_SOURCES})
+  target_link_libraries(seamtrack_locate PUBLIC seamtrack_job seamtrack_core PRIVATE Open3D::Open3D seamtrack_warnings)
+  set(SEAMTRACK_LOCATE_SUMMARY "Open3D ${Open3D_VERSION}")
+else()
+  set(SEAMTRACK_LOCATE_SUMMARY "off (Open3D not found: apt install libopen3d-dev)")
+endif()
+
 # ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
@@ -103,8 +120,14 @@ add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
-target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib ${OpenCV_LIBS} CLI11::CLI11
+target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_job ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
+if(TARGET seamtrack_locate)
+  target_link_libraries(seamtrack PRIVATE seamtrack_locate)
+  target_compile_definitions(seamtrack PRIVATE SEAMTRACK_HAVE_LOCATE=1)
+else()
+  target_compile_definitions(seamtrack PRIVATE SEAMTRACK_HAVE_LOCATE=0)
+endif()
 
 # ---- install (cmake --install; the .deb below packs the same tree) ----
 # Only the two programs are installed: the libraries are static, the tests and benchmarks
@@ -184,6 +207,7 @@ message(STATUS "  build type        : ${CMAKE_BUILD_TYPE}")
 message(STATUS "  sanitizers        : ${SEAMTRACK_SANITIZE}")
 message(STATUS "  OpenCV            : ${OpenCV_VERSION}")
 message(STATUS "  journald logging  : ${SYSTEMD_FOUND}")
+message(STATUS "  localisation      : ${SEAMTRACK_LOCATE_SUMMARY}")
 message(STATUS "  HAL backends      :")
 foreach(line IN LISTS SEAMTRACK_BACKEND_SUMMARY)
   message(STATUS "    ${line}")

@@ -70,3 +70,14 @@ if(SEAMTRACK_ALLOC_TEST_SOURCES)
   target_include_directories(seamtrack_alloc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   gtest_discover_tests(seamtrack_alloc_tests TEST_PREFIX "alloc." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "alloc")
 endif()
+
+# Localisation tests (job files, Open3D localisation, assembly variations): their own
+# executable, built when seamtrack_locate is (Open3D found).
+file(GLOB SEAMTRACK_LOCATE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/locate/*.cpp)
+if(SEAMTRACK_LOCATE_TEST_SOURCES AND TARGET seamtrack_locate)
+  add_executable(seamtrack_locate_tests ${SEAMTRACK_LOCATE_TEST_SOURCES})
+  target_link_libraries(seamtrack_locate_tests PRIVATE seamtrack_locate seamtrack_job seamtrack_config seamtrack_core
+                        GTest::gtest GTest::gtest_main seamtrack_warnings)
+  target_compile_definitions(seamtrack_locate_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(seamtrack_locate_tests TEST_PREFIX "locate." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "locate")
+endif()

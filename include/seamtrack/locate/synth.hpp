@@ -1,0 +1,59 @@
+#pragma once
+// Synthetic workpieces and RGB-D clouds for localisation (tests, `seamtrack cloud`).
+//
+// The workpiece is a stiffened panel: a base plate with flat-bar stiffeners on it, each a
+// separate part, with a fillet weld along each side of each stiffener's foot. The design is
+// deliberately not symmetric (stiffeners at uneven spacing, of different heights and lengths)
+// so that its pose is unique. The RGB-D cloud is a pinhole depth image of the scene (the
+// workpiece at its placement with per-part assembly variations, a floor, random boxes),
+// rendered with a z-buffer (only the surfaces facing the camera are seen), with depth noise
+// growing with the square of the depth and flying-pixel outliers, back-projected to points in
+// the camera frame. Pure Eigen; no Open3D.
+#include "seamtrack/core/pose.hpp"
+#include "seamtrack/job/job.hpp"
+#include "seamtrack/locate/locate.hpp"
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace seamtrack::locate {
+
+/// A closed box [lo, hi] (axis-aligned in its own frame), outward triangles.
+Mesh box_mesh(const Vec3& lo, const Vec3& hi);
+Mesh transformed(const Mesh& m, const Transform& t);
+void append(Mesh& to, const Mesh& m);
+
+struct Panel {
+  std::vector<PartModel> parts;  // "plate" first (the reference), then "stiffener_1", ...
+  std::vector<job::Weld> welds;  // two fillet welds per stiffener, CAD frame
+};
+/// The example stiffened panel: plate 600 x 400 x 10 mm, three stiffeners 10 mm thick.
+Panel stiffened_panel();
+
+/// Writes the panel's meshes (PART.stl) and a job file JOB_NAME.yaml into dir. Returns "" or
+/// the error.
+std::string write_panel_job(const std::string& dir, const std::string& job_name, const Panel& panel);
+
+struct ScanSpec {
+  Transform base_T_cad = Transform::Identity();   // the workpiece's true placement
+  std::map<std::string, Transform> variations;    // true T_AV per part (CAD frame)
+  Transform base_T_camera = Transform::Identity();
+  int width_px = 640, height_px = 480;
+  double focal_px = 525;                // pinhole, principal point at the centre
+  double depth_noise_mm = 0.5;          // sigma at 1 m depth, grows with depth^2
+  double outlier_ratio = 0.003;         // share of pixels turned into flying pixels
+  bool floor = true;                    // a floor 30 mm below the workpiece's lowest point
+  int boxes = 3;                        // clutter boxes on the floor around the workpiece
+  std::uint64_t seed = 1;
+};
+
+/// The camera-frame cloud (mm) of the scene.
+Cloud synthetic_scan(const std::vector<PartModel>& parts, const ScanSpec& spec);
+
+/// A camera pose looking from eye at target (camera z toward target, x roughly along the
+/// cross product of up and z).
+Transform look_at(const Vec3& eye, const Vec3& target, const Vec3& up = Vec3::UnitZ());
+
+}  // namespace seamtrack::locate
