@@ -41,6 +41,10 @@ foreach(script IN LISTS SEAMTRACK_PROGRAM_TESTS)
            COMMAND bash ${script} ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR})
   set_tests_properties(program.${name} PROPERTIES LABELS "program" TIMEOUT 120)
 endforeach()
+if(TEST program.locate)
+  # One localisation takes tens of seconds on a loaded 2-core machine (docs/localisation.md).
+  set_tests_properties(program.locate PROPERTIES TIMEOUT 600)
+endif()
 
 if(SEAMTRACK_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
@@ -79,5 +83,6 @@ if(SEAMTRACK_LOCATE_TEST_SOURCES AND TARGET seamtrack_locate)
   target_link_libraries(seamtrack_locate_tests PRIVATE seamtrack_locate seamtrack_job seamtrack_config seamtrack_core
                         GTest::gtest GTest::gtest_main seamtrack_warnings)
   target_compile_definitions(seamtrack_locate_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(seamtrack_locate_tests TEST_PREFIX "locate." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "locate")
+  gtest_discover_tests(seamtrack_locate_tests TEST_PREFIX "locate." DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS "locate" TIMEOUT 900)
 endif()

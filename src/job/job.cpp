@@ -99,6 +99,14 @@ config::Schema build_schema() {
       .def(d.remove_background_plane ? "true" : "false");
   num("background_plane_distance_mm", "mm", 0.1, 100, d.background_plane_distance_mm,
       "Inlier distance of that plane (the workpiece must stand further than this above it).");
+  t.choice("localisation.global_alignment", config::names_of(all_global_alignments),
+           "Initial pose: plane_sweep (the reference part's largest face laid on the measured "
+           "cloud's largest plane, the yaw about it swept in yaw_steps, each refined by coarse "
+           "ICP) or fpfh_ransac (FPFH features + RANSAC, up to 3 seeds).")
+      .def("plane_sweep")
+      .noun("global alignment");
+  t.integer("localisation.yaw_steps", "", 4, 360, "plane_sweep: yaw hypotheses over the full circle.")
+      .def(std::to_string(d.yaw_steps));
   num("feature_radius_mm", "mm", 1, 1000, d.feature_radius_mm, "FPFH feature radius.");
   num("ransac_distance_mm", "mm", 0.1, 500, d.ransac_distance_mm, "RANSAC inlier distance.");
   t.integer("localisation.ransac_iterations", "", 100, 10000000, "RANSAC iterations (most).")
@@ -269,6 +277,8 @@ class Loader {
     if (auto v = r.integer("outlier_min_neighbours")) p.outlier_min_neighbours = *v;
     if (auto v = r.boolean("remove_background_plane")) p.remove_background_plane = *v;
     set("background_plane_distance_mm", p.background_plane_distance_mm);
+    if (auto v = r.choice("global_alignment", all_global_alignments)) p.global_alignment = *v;
+    if (auto v = r.integer("yaw_steps")) p.yaw_steps = *v;
     set("feature_radius_mm", p.feature_radius_mm);
     set("ransac_distance_mm", p.ransac_distance_mm);
     if (auto v = r.integer("ransac_iterations")) p.ransac_iterations = *v;
@@ -293,6 +303,14 @@ class Loader {
 };
 
 }  // namespace
+
+const char* to_string(GlobalAlignment g) {
+  switch (g) {
+    case GlobalAlignment::plane_sweep: return "plane_sweep";
+    case GlobalAlignment::fpfh_ransac: return "fpfh_ransac";
+  }
+  return "?";
+}
 
 const Part* Job::find_part(const std::string& part_name) const {
   for (const Part& p : parts)

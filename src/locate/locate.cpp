@@ -25,7 +25,10 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <numbers>
+#include <tuple>
+#include <utility>
 
 namespace seamtrack::locate {
 
@@ -216,7 +219,8 @@ OrientedCloud voxel_oriented(const OrientedCloud& c, double voxel_mm) {
 
 }  // namespace
 
-Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, FilterStats* stats) {
+Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, FilterStats* stats,
+                      double model_area_mm2) {
   quiet_open3d();
   FilterStats s;
   s.input = camera_cloud.size();
@@ -227,8 +231,21 @@ Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, Fil
   s.after_pass_through = pc.points_.size();
   Cloud out;
   if (!pc.points_.empty()) {
-    const auto vox = pc.VoxelDownSample(p.voxel_mm);
+    auto vox = pc.VoxelDownSample(p.voxel_mm);
     s.after_voxel = vox->points_.size();
+    if (p.remove_background_plane && model_area_mm2 > 0 && vox->points_.size() >= 3) {
+      // The floor (or table) around the workpiece: the largest plane, when its area (points
+      // times the voxel's area) is more than half the model's surface, which the workpiece
+      // itself cannot show to one camera.
+      open3d::utility::random::Seed(static_cast<int>(p.seed & 0x7fffffff));
+      const auto [plane, inliers] = vox->SegmentPlane(p.background_plane_distance_mm, 3, 300);
+      (void)plane;
+      const double plane_area = static_cast<double>(inliers.size()) * p.voxel_mm * p.voxel_mm;
+      if (plane_area > 0.5 * model_area_mm2) {
+        vox = vox->SelectByIndex(inliers, /*invert=*/true);
+        s.background_plane = inliers.size();
+      }
+    }
     if (p.outlier_min_neighbours > 0) {
       auto [kept, idx] = vox->RemoveRadiusOutliers(static_cast<std::size_t>(p.outlier_min_neighbours),
                                                    p.outlier_radius_mm);
@@ -308,6 +325,14 @@ Localiser::Create Localiser::create(std::vector<PartModel> parts, const std::str
     Model m;
     m.fine = voxel_oriented(kept, params.voxel_mm);
     m.coarse = voxel_oriented(kept, params.coarse_voxel_mm);
+    {
+      // Normals of the coarse cloud estimated as the measured cloud's are (PCA over the same
+      // radius), so that the FPFH features compare; oriented like the mesh's (outward).
+      o3g::PointCloud c = to_o3d(m.coarse.points);
+      c.EstimateNormals(o3g::KDTreeSearchParamHybrid(2.5 * params.coarse_voxel_mm, 30));
+      for (std::size_t k = 0; k < c.points_.size(); ++k)
+        m.coarse.normals[k] = c.normals_[k].dot(m.coarse.normals[k]) < 0 ? Vec3(-c.normals_[k]) : Vec3(c.normals_[k]);
+    }
     if (m.fine.points.size() < 10) {
       out.error = "part '" + parts[i].name + "': too small for voxel_mm = " + std::to_string(params.voxel_mm) + " mm";
       return out;
@@ -316,6 +341,36 @@ Localiser::Create Localiser::create(std::vector<PartModel> parts, const std::str
     m.centroid /= static_cast<double>(m.fine.points.size());
     l.model_area_mm2_ += parts[i].mesh.area_mm2();
     l.models_.push_back(std::move(m));
+  }
+  {
+    // The reference part's largest planar faces (area by quantised triangle normal): the
+    // plane-sweep alignment's anchors. Both of a plate's two big faces are kept (the second
+    // when at least 80 % of the first's area).
+    const Mesh& m = parts[l.reference_].mesh;
+    struct Acc {
+      double area = 0;
+      Vec3 normal = Vec3::Zero(), centre = Vec3::Zero();
+    };
+    std::map<std::tuple<long, long, long>, Acc> bins;
+    for (const Eigen::Vector3i& t : m.triangles) {
+      const Vec3& a = m.vertices[static_cast<std::size_t>(t[0])];
+      const Vec3& b = m.vertices[static_cast<std::size_t>(t[1])];
+      const Vec3& c = m.vertices[static_cast<std::size_t>(t[2])];
+      const Vec3 cr = (b - a).cross(c - a);
+      const double area = 0.5 * cr.norm();
+      if (!(area > 0)) continue;
+      const Vec3 n = cr.normalized();
+      Acc& acc = bins[{std::lround(n.x() * 20), std::lround(n.y() * 20), std::lround(n.z() * 20)}];
+      acc.area += area;
+      acc.normal += area * n;
+      acc.centre += area * (a + b + c) / 3;
+    }
+    std::vector<Acc> accs;
+    for (const auto& [key, acc] : bins) accs.push_back(acc);
+    std::sort(accs.begin(), accs.end(), [](const Acc& x, const Acc& y) { return x.area > y.area; });
+    for (std::size_t k = 0; k < accs.size() && k < 2; ++k)
+      if (k == 0 || accs[k].area >= 0.8 * accs[0].area)
+        l.faces_.push_back({accs[k].normal.normalized(), accs[k].centre / accs[k].area});
   }
   l.parts_ = std::move(parts);
   out.localiser.emplace(std::move(l));
@@ -354,7 +409,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   };
 
   // ---- the measured cloud: filter (camera frame), then to the base frame ----
-  o3g::PointCloud meas = to_o3d(filter_measured(camera_cloud, p, &r.filter));
+  o3g::PointCloud meas = to_o3d(filter_measured(camera_cloud, p, &r.filter, model_area_mm2_));
   if (meas.points_.size() < 100) {
     r.status = Status::no_points;
     r.reason = std::to_string(meas.points_.size()) + " measured points are left after the filters (expected at least 100: " +
@@ -363,19 +418,6 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   }
   meas.Transform(base_T_camera.matrix());
   const Vec3 cam = base_T_camera.translation();
-  if (p.remove_background_plane) {
-    // The floor (or table) around the workpiece: the largest plane, when its area (points
-    // times the voxel's area) is more than half the model's surface, which the workpiece
-    // itself cannot show to one camera.
-    open3d::utility::random::Seed(static_cast<int>(p.seed & 0x7fffffff));
-    const auto [plane, inliers] = meas.SegmentPlane(p.background_plane_distance_mm, 3, 500);
-    (void)plane;
-    const double plane_area = static_cast<double>(inliers.size()) * p.voxel_mm * p.voxel_mm;
-    if (plane_area > 0.5 * model_area_mm2_) {
-      meas = *meas.SelectByIndex(inliers, /*invert=*/true);
-      r.filter.background_plane = inliers.size();
-    }
-  }
   lap("filtered", meas.points_.size());
   meas.EstimateNormals(o3g::KDTreeSearchParamHybrid(2.5 * p.voxel_mm, 30));
   meas.OrientNormalsTowardsCameraLocation(cam);
@@ -388,11 +430,17 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     model_coarse.normals_.insert(model_coarse.normals_.end(), m.coarse.normals.begin(), m.coarse.normals.end());
   }
   auto meas_coarse = meas.VoxelDownSample(p.coarse_voxel_mm);
+  if (meas_coarse->points_.size() < 30) {
+    r.status = Status::no_points;
+    r.reason = "too few measured points for the global alignment";
+    return finish(r);
+  }
   meas_coarse->EstimateNormals(o3g::KDTreeSearchParamHybrid(2.5 * p.coarse_voxel_mm, 30));
   meas_coarse->OrientNormalsTowardsCameraLocation(cam);
   const o3g::KDTreeSearchParamHybrid fpfh_param(p.feature_radius_mm, 100);
-  const auto f_model = reg::ComputeFPFHFeature(model_coarse, fpfh_param);
-  const auto f_meas = reg::ComputeFPFHFeature(*meas_coarse, fpfh_param);
+  const bool fpfh = p.global_alignment == job::GlobalAlignment::fpfh_ransac;
+  const auto f_model = fpfh ? reg::ComputeFPFHFeature(model_coarse, fpfh_param) : nullptr;
+  const auto f_meas = fpfh ? reg::ComputeFPFHFeature(*meas_coarse, fpfh_param) : nullptr;
   lap("features", meas_coarse->points_.size());
   const reg::CorrespondenceCheckerBasedOnEdgeLength edge(0.9);
   const reg::CorrespondenceCheckerBasedOnDistance dist(p.ransac_distance_mm);
@@ -417,30 +465,81 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   constexpr int kAttempts = 3;
   Transform pose = Transform::Identity();
   double best = -1;
-  for (int attempt = 0; attempt < kAttempts && best < p.min_fitness; ++attempt) {
+  // Coarse ICP from a pose on the coarse clouds; returns the refined pose and its fitness.
+  auto coarse_icp = [&](Transform candidate, double first, int iterations) {
+    for (double d : stages(first, std::max(p.icp_final_distance_mm, 1.5 * p.coarse_voxel_mm))) {
+      o3g::PointCloud src;
+      for (std::size_t i = 0; i < models_.size(); ++i) {
+        const o3g::PointCloud full = to_o3d(models_[i].coarse);
+        src += *full.SelectByIndex(facing(full, candidate.inverse() * cam));
+      }
+      const auto res = reg::RegistrationICP(src, *meas_coarse, d, candidate.matrix(),
+                                            reg::TransformationEstimationPointToPlane(),
+                                            reg::ICPConvergenceCriteria(1e-6, 1e-6, iterations));
+      candidate = to_iso(res.transformation_);
+    }
+    o3g::PointCloud src;
+    for (std::size_t i = 0; i < models_.size(); ++i) {
+      const o3g::PointCloud full = to_o3d(models_[i].coarse);
+      src += *full.SelectByIndex(facing(full, candidate.inverse() * cam));
+    }
+    const auto ev = reg::EvaluateRegistration(src, *meas_coarse, 1.5 * p.coarse_voxel_mm, candidate.matrix());
+    return std::pair<Transform, double>(candidate, ev.fitness_);
+  };
+
+  if (p.global_alignment == job::GlobalAlignment::plane_sweep) {
+    // The reference part's largest planar face (a panel's plate) is the measured cloud's
+    // largest plane once the floor is gone: that fixes tilt and height; the yaw about its
+    // normal is swept in steps, each hypothesis refined by coarse ICP, the best kept.
+    open3d::utility::random::Seed(static_cast<int>(p.seed & 0x7fffffff));
+    const auto [plane, inliers] = meas_coarse->SegmentPlane(2 * p.coarse_voxel_mm, 3, 500);
+    Vec3 n_meas = plane.head<3>().normalized();
+    Vec3 c_meas = Vec3::Zero();
+    for (std::size_t k : inliers) c_meas += meas_coarse->points_[k];
+    c_meas /= static_cast<double>(std::max<std::size_t>(1, inliers.size()));
+    if (n_meas.dot(cam - c_meas) < 0) n_meas = -n_meas;
+    for (const Face& f : faces_) {
+      const Mat3 r0 = Quat::FromTwoVectors(f.normal, n_meas).toRotationMatrix();
+      for (int step = 0; step < p.yaw_steps; ++step) {
+        const double yaw = 2 * std::numbers::pi * step / p.yaw_steps;
+        const Mat3 rr = Eigen::AngleAxisd(yaw, n_meas).toRotationMatrix() * r0;
+        const Transform hyp = make_transform(rr, c_meas - rr * f.centroid);
+        const auto [refined, fit] = coarse_icp(hyp, 4 * p.icp_distance_mm, 8);
+        if (fit > best) {
+          best = fit;
+          pose = refined;
+          r.global_fitness = fit;
+        }
+      }
+    }
+    lap("plane sweep", inliers.size());
+  }
+  for (int attempt = 0; p.global_alignment == job::GlobalAlignment::fpfh_ransac && attempt < kAttempts &&
+                        best < p.min_fitness;
+       ++attempt) {
     open3d::utility::random::Seed(static_cast<int>((p.seed + static_cast<std::uint32_t>(attempt) * 7919u) & 0x7fffffff));
     const reg::RegistrationResult global = reg::RegistrationRANSACBasedOnFeatureMatching(
         model_coarse, *meas_coarse, *f_model, *f_meas, /*mutual_filter=*/true, p.ransac_distance_mm,
         reg::TransformationEstimationPointToPoint(false), 3, {edge, dist},
-        reg::RANSACConvergenceCriteria(p.ransac_iterations, 0.999));
+        reg::RANSACConvergenceCriteria(p.ransac_iterations, 1.0));
     lap("ransac", global.correspondence_set_.size());
-    Transform candidate = to_iso(global.transformation_);
-    for (double d : stages(p.icp_distance_mm, p.icp_final_distance_mm)) {
-      o3g::PointCloud src;
-      for (std::size_t i = 0; i < models_.size(); ++i) src += *facing_cloud(i, candidate);
-      const auto res = reg::RegistrationICP(src, meas, d, candidate.matrix(), reg::TransformationEstimationPointToPlane(),
-                                            reg::ICPConvergenceCriteria(1e-7, 1e-7, 40));
-      candidate = to_iso(res.transformation_);
-    }
-    const auto ev = reg::EvaluateRegistration(*facing_all(std::vector<Transform>(models_.size(), candidate)), meas,
-                                              p.icp_final_distance_mm);
-    lap("icp", static_cast<std::size_t>(1000 * ev.fitness_));
-    if (ev.fitness_ > best) {
-      best = ev.fitness_;
-      pose = candidate;
+    const auto [refined, fit] = coarse_icp(to_iso(global.transformation_), p.icp_distance_mm, 30);
+    if (fit > best) {
+      best = fit;
+      pose = refined;
       r.global_fitness = global.fitness_;
     }
   }
+
+  // ---- fine ICP point-to-plane on the whole model ----
+  for (double d : stages(std::min(p.icp_distance_mm, 2 * p.coarse_voxel_mm), p.icp_final_distance_mm)) {
+    o3g::PointCloud src;
+    for (std::size_t i = 0; i < models_.size(); ++i) src += *facing_cloud(i, pose);
+    const auto res = reg::RegistrationICP(src, meas, d, pose.matrix(), reg::TransformationEstimationPointToPlane(),
+                                          reg::ICPConvergenceCriteria(1e-7, 1e-7, 20));
+    pose = to_iso(res.transformation_);
+  }
+  lap("fine icp", 0);
 
   // ---- GICP (ASSY) on the reference part alone: the workpiece pose ----
   auto gicp = [&](std::size_t part, const o3g::PointCloud& target, Transform init, double first, double last) {
@@ -449,7 +548,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
       src->EstimateCovariances(o3g::KDTreeSearchParamKNN(20));
       const auto res = reg::RegistrationGeneralizedICP(*src, target, d, init.matrix(),
                                                        reg::TransformationEstimationForGeneralizedICP(),
-                                                       reg::ICPConvergenceCriteria(1e-7, 1e-7, 40));
+                                                       reg::ICPConvergenceCriteria(1e-7, 1e-7, 20));
       init = to_iso(res.transformation_);
     }
     return init;

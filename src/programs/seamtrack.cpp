@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_calib(app));
   add(seamtrack::cli::add_ctl(app));
   add(seamtrack::cli::add_grab(app));
+  add(seamtrack::cli::add_locate(app));
+  add(seamtrack::cli::add_cloud(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

@@ -11,6 +11,7 @@
 #include "seamtrack/config/schema_reader.hpp"
 #include "seamtrack/core/pose.hpp"
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -48,19 +49,27 @@ struct Weld {
   std::optional<PostureChange> posture_change;  // x_m and the alpha, beta, d after it
 };
 
+/// How the initial pose is found: plane_sweep (the reference part's largest face on the
+/// measured cloud's largest plane, yaw swept) or fpfh_ransac (FPFH features + RANSAC).
+enum class GlobalAlignment { plane_sweep, fpfh_ransac };
+const char* to_string(GlobalAlignment g);
+inline constexpr std::array all_global_alignments{GlobalAlignment::plane_sweep, GlobalAlignment::fpfh_ransac};
+
 /// Localisation parameters (MULTI §3.2.2, ASSY §3). Lengths in mm.
 struct LocateParams {
   double model_sample_spacing_mm = 2;   // dense CAD cloud: one point per spacing^2 of area
   double voxel_mm = 3;                  // fine voxel grid (model and measured) for ICP
-  double coarse_voxel_mm = 8;           // voxel grid for FPFH + RANSAC
+  double coarse_voxel_mm = 6;           // voxel grid for FPFH + RANSAC
   double max_depth_mm = 2500;           // Z_d: pass-through on the camera's Z (0 < z <= Z_d)
   double outlier_radius_mm = 10;        // radius outlier removal
   int outlier_min_neighbours = 4;
   bool remove_background_plane = true;  // drop the largest plane if it is larger than the model could show
   double background_plane_distance_mm = 6;
-  double feature_radius_mm = 40;        // FPFH radius (coarse voxel)
-  double ransac_distance_mm = 12;       // RANSAC inlier distance
-  int ransac_iterations = 100000;
+  GlobalAlignment global_alignment = GlobalAlignment::plane_sweep;
+  int yaw_steps = 12;                   // plane_sweep: hypotheses over the full circle
+  double feature_radius_mm = 30;        // FPFH radius (coarse voxel)
+  double ransac_distance_mm = 9;       // RANSAC inlier distance
+  int ransac_iterations = 50000;
   double icp_distance_mm = 10;          // first ICP stage; halved down to icp_final_distance_mm
   double icp_final_distance_mm = 2.5;
   double part_search_mm = 12;           // per-part: largest expected assembly variation

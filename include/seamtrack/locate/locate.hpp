@@ -70,8 +70,11 @@ struct FilterStats {
   std::size_t background_plane = 0;  // points removed as the background plane (locate())
 };
 /// MULTI §3.2.2 filter of a camera-frame cloud: non-finite points dropped, pass-through
-/// 0 < z <= max_depth_mm, voxel grid voxel_mm, radius outlier removal. Camera frame out.
-Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, FilterStats* stats);
+/// 0 < z <= max_depth_mm, voxel grid voxel_mm, the background plane (when
+/// remove_background_plane and model_area_mm2 > 0: the largest plane if its area is more than
+/// half model_area_mm2), radius outlier removal. Camera frame out.
+Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, FilterStats* stats,
+                      double model_area_mm2 = 0);
 
 // ---- localisation ----
 struct PartModel {
@@ -141,6 +144,10 @@ class Localiser {
   job::LocateParams params_;
   std::vector<Model> models_;
   double model_area_mm2_ = 0;
+  struct Face {
+    Vec3 normal, centroid;  // CAD frame
+  };
+  std::vector<Face> faces_;  // the reference part's largest planar faces
 };
 
 struct Localiser::Create {

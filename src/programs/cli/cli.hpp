@@ -21,5 +21,7 @@ Run add_sim(CLI::App& app);
 Run add_calib(CLI::App& app);
 Run add_ctl(CLI::App& app);
 Run add_grab(CLI::App& app);
+Run add_locate(CLI::App& app);
+Run add_cloud(CLI::App& app);
 
 }  // namespace seamtrack::cli
