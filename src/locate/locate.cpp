@@ -542,19 +542,22 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   lap("fine icp", 0);
 
   // ---- GICP (ASSY) on the reference part alone: the workpiece pose ----
-  auto gicp = [&](std::size_t part, const o3g::PointCloud& target, Transform init, double first, double last) {
+  auto gicp = [&](std::size_t part, const o3g::PointCloud& target, Transform init, double first, double last,
+                  int iterations) {
     for (double d : stages(first, last)) {
       auto src = facing_cloud(part, init);
       src->EstimateCovariances(o3g::KDTreeSearchParamKNN(20));
       const auto res = reg::RegistrationGeneralizedICP(*src, target, d, init.matrix(),
                                                        reg::TransformationEstimationForGeneralizedICP(),
-                                                       reg::ICPConvergenceCriteria(1e-7, 1e-7, 20));
+                                                       reg::ICPConvergenceCriteria(1e-8, 1e-8, iterations));
       init = to_iso(res.transformation_);
     }
     return init;
   };
+  // Many iterations: a plate's in-plane position is held by its edges only, and GICP slides
+  // it there slowly.
   pose = gicp(reference_, meas, pose, std::max(p.icp_final_distance_mm, 0.5 * p.icp_distance_mm),
-              p.icp_final_distance_mm);
+              p.icp_final_distance_mm, 100);
   r.base_T_cad = pose;
   lap("reference gicp", 0);
 
@@ -582,7 +585,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
         pr.reason = std::to_string(near.size()) + " measured points near the part (expected at least 30)";
       } else {
         const auto target = meas.SelectByIndex(near);
-        poses[i] = gicp(i, *target, pose, p.part_search_mm, p.icp_final_distance_mm);
+        poses[i] = gicp(i, *target, pose, p.part_search_mm, p.icp_final_distance_mm, 40);
       }
     }
     pr.base_T_part = poses[i];
