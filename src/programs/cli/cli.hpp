@@ -23,5 +23,7 @@ Run add_ctl(CLI::App& app);
 Run add_grab(CLI::App& app);
 Run add_reconstruct(CLI::App& app);
 Run add_scan_sim(CLI::App& app);
+Run add_locate(CLI::App& app);
+Run add_cloud(CLI::App& app);
 
 }  // namespace seamtrack::cli
