@@ -61,6 +61,10 @@ if(TEST program.locate)
   # One localisation takes tens of seconds on a loaded 2-core machine (docs/localisation.md).
   set_tests_properties(program.locate PROPERTIES TIMEOUT 600)
 endif()
+if(TEST program.sim_job)
+  # A localisation and three welds tracked in lockstep (docs/jobs.md).
+  set_tests_properties(program.sim_job PROPERTIES TIMEOUT 600)
+endif()
 
 if(SEAMTRACK_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -20,6 +20,7 @@ namespace {
 struct Args {
   std::string config, scenario, trace, plot;
   bool json = false;
+  SimJobArgs job;  // --job: a multi-weld job instead of one scenario
 };
 
 double r4(double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; }
@@ -206,11 +207,29 @@ Run add_sim(CLI::App& app) {
   auto args = std::make_shared<Args>();
   auto* sub = app.add_subcommand("sim", "Run the tracking pipeline against the simulated cell (lockstep) and measure it");
   sub->add_option("--config", args->config, "Cell configuration (YAML)")->required();
-  sub->add_option("--scenario", args->scenario, "Scenario (YAML): workpiece, imaging, start, faults")->required();
+  auto* scenario = sub->add_option("--scenario", args->scenario, "Scenario (YAML): workpiece, imaging, start, faults");
+  auto* job = sub->add_option("--job", args->job.job,
+                              "Job (YAML, docs/localisation.md): run its welds from an unknown placement (docs/jobs.md)");
+  scenario->excludes(job);
   sub->add_flag("--json", args->json, "Print the result as one JSON object (the last line of stdout)");
-  sub->add_option("--trace", args->trace, "Write one CSV row per control cycle to this file");
-  sub->add_option("--plot", args->plot, "Draw seam, torch path and error over distance into this SVG file");
-  return [args] { return run(*args); };
+  sub->add_option("--trace", args->trace, "Write one CSV row per control cycle to this file")->excludes(job);
+  sub->add_option("--plot", args->plot, "Draw seam, torch path and error over distance into this SVG file")->excludes(job);
+  sub->add_option("--seed", args->job.seed, "With --job: the placement, cloud and images (default 1)")->needs(job);
+  sub->add_option("--max-variation-mm", args->job.max_variation_mm,
+                  "With --job: the parts' assembly variations, up to this (default 4)")->needs(job);
+  sub->add_option("--welds", args->job.max_welds, "With --job: only the first N welds (default all)")->needs(job);
+  return [args] {
+    if (!args->job.job.empty()) {
+      args->job.config = args->config;
+      args->job.json = args->json;
+      return run_sim_job(args->job);
+    }
+    if (args->scenario.empty()) {
+      std::cerr << "seamtrack sim: --scenario FILE or --job FILE is required\n";
+      return static_cast<int>(kBadInput);
+    }
+    return run(*args);
+  };
 }
 
 }  // namespace seamtrack::cli

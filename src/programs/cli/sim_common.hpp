@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -19,6 +20,16 @@ struct SimInputs {
 };
 std::optional<SimInputs> load_sim_inputs(const std::string& config_path, const std::string& scenario_path,
                                          int& exit_code);
+
+/// `seamtrack sim --job`: a multi-weld job from an unknown placement (sim_job.cpp).
+struct SimJobArgs {
+  std::string config, job;
+  std::uint64_t seed = 1;          // the placement, the cloud and the images
+  double max_variation_mm = 4;     // every non-reference part displaced by up to this
+  int max_welds = 0;               // the first N welds of the job (0: all)
+  bool json = false;
+};
+int run_sim_job(const SimJobArgs& args);
 
 /// The ground-truth line of one frame (the `seamtrack render` truth.jsonl contract, without
 /// the frame number, file name and time, which the caller adds).

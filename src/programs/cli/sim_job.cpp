@@ -1,0 +1,224 @@
+// seamtrack sim --job: a multi-weld job in the simulated cell from an unknown placement
+// (issue 9): the workpiece put down at random, its RGB-D cloud synthesised (clutter, noise,
+// assembly variations), localised, and every weld searched, tracked and left with the arc
+// off (runtime/job_sim.hpp).
+#include "cli.hpp"
+#include "sim_common.hpp"
+
+#include <iostream>
+
+#if SEAMTRACK_HAVE_LOCATE
+#include "seamtrack/job/job.hpp"
+#include "seamtrack/locate/locate.hpp"
+#include "seamtrack/locate/synth.hpp"
+#include "seamtrack/runtime/job_sim.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <iostream>
+#include <map>
+#include <numbers>
+#include <random>
+#endif
+
+namespace seamtrack::cli {
+
+#if !SEAMTRACK_HAVE_LOCATE
+int run_sim_job(const SimJobArgs&) {
+  std::cerr << "seamtrack sim --job: this build has no localisation (Open3D was not found: apt install libopen3d-dev)\n";
+  return kFailed;
+}
+#else
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+double r4(double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; }
+nlohmann::ordered_json vec(const Vec3& v) { return {r4(v.x()), r4(v.y()), r4(v.z())}; }
+
+struct Scene {
+  Transform base_T_cad;
+  Transform base_T_camera;
+  std::map<std::string, Transform> variations;  // true T_AV of the non-reference parts
+};
+
+/// The placement nobody told the controller: yaw over the full circle, a few hundred mm
+/// either way, a few degrees of tilt; the RGB-D camera 1.1 m away, 20-35 deg off the
+/// vertical; every part but the reference displaced by up to max_variation_mm.
+Scene random_scene(const job::Job& job, const Vec3& centre_cad, std::uint64_t seed, double max_variation_mm) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-3 * kDeg, 3 * kDeg), xy(-250, 250),
+      z(100, 250), off(-30, 30), cam_tilt(20 * kDeg, 35 * kDeg), dist(1000, 1200),
+      var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
+  Scene s;
+  const Mat3 r = rot_z(yaw(rng)) * rot_y(tilt(rng)) * rot_x(tilt(rng));
+  const Vec3 t(700 + xy(rng), xy(rng), z(rng));
+  s.base_T_cad = make_transform(r, t - r * centre_cad);
+  const Vec3 target = t + Vec3(off(rng), off(rng), 0);
+  const double a = yaw(rng), c = cam_tilt(rng), d = dist(rng);
+  const Vec3 eye = target + d * Vec3(std::sin(c) * std::cos(a), std::sin(c) * std::sin(a), std::cos(c));
+  s.base_T_camera = locate::look_at(eye, target, Vec3::UnitZ());
+  for (const job::Part& p : job.parts) {
+    if (p.name == job.reference_part) continue;
+    // Tacked a few mm off its CAD place, in the plate's plane (z stays: it stands on it).
+    const Vec3 shift(var(rng), var(rng), 0);
+    s.variations[p.name] = make_transform(rot_z(var_yaw(rng)), shift);
+  }
+  return s;
+}
+
+}  // namespace
+
+int run_sim_job(const SimJobArgs& a) {
+  const config::LoadResult c = config::load_cell_config(a.config);
+  const job::JobLoad jl = job::load_job(a.job);
+  for (const auto& e : c.errors) std::cerr << e.to_string() << '\n';
+  for (const auto& e : jl.errors) std::cerr << e.to_string() << '\n';
+  if (!c.ok() || !jl.ok()) return ((!c.ok() && !c.unreadable) || (!jl.ok() && !jl.unreadable)) ? kBadInput : kFailed;
+  const config::CellConfig& cell = *c.config;
+  const job::Job& job = *jl.job;
+
+  auto made = locate::Localiser::from_job(job);
+  if (!made.localiser) {
+    std::cerr << a.job << ": " << made.error << '\n';
+    return kBadInput;
+  }
+  const locate::Localiser& loc = *made.localiser;
+
+  // The scene: the parts' meshes at the true placement, each with its true variation.
+  Vec3 lo = Vec3::Constant(1e18), hi = -lo;
+  for (const locate::PartModel& p : loc.parts())
+    for (const Vec3& v : p.mesh.vertices) {
+      lo = lo.cwiseMin(v);
+      hi = hi.cwiseMax(v);
+    }
+  const Scene scene = random_scene(job, 0.5 * (lo + hi), a.seed, a.max_variation_mm);
+  locate::ScanSpec spec;
+  spec.base_T_cad = scene.base_T_cad;
+  spec.variations = scene.variations;
+  spec.base_T_camera = scene.base_T_camera;
+  spec.seed = a.seed;
+  const locate::Cloud cloud = locate::synthetic_scan(loc.parts(), spec);
+  const locate::Result found = loc.locate(cloud, scene.base_T_camera);
+
+  // The truth, in the form welds_in_base() takes.
+  locate::Result truth;
+  truth.status = locate::Status::ok;
+  truth.base_T_cad = scene.base_T_cad;
+  for (const job::Part& p : job.parts) {
+    locate::PartResult pr;
+    pr.name = p.name;
+    pr.reference = p.name == job.reference_part;
+    const auto v = scene.variations.find(p.name);
+    pr.variation = v == scene.variations.end() ? Transform::Identity() : v->second;
+    pr.base_T_part = scene.base_T_cad * pr.variation;
+    pr.ok = true;
+    truth.parts.push_back(pr);
+  }
+
+  nlohmann::ordered_json j;
+  nlohmann::ordered_json jl_json;
+  const Transform err_t = scene.base_T_cad.inverse() * found.base_T_cad;
+  jl_json["status"] = locate::to_string(found.status);
+  jl_json["reason"] = found.reason;
+  jl_json["fitness"] = r4(found.fitness);
+  jl_json["rmse_mm"] = r4(found.rmse_mm);
+  jl_json["seconds"] = r4(found.seconds);
+  jl_json["pose_error_mm"] = r4(err_t.translation().norm());
+  jl_json["pose_error_deg"] = r4(rotation_angle_between(Mat3::Identity(), err_t.linear()) / kDeg);
+  nlohmann::ordered_json parts = nlohmann::ordered_json::array();
+  for (const locate::PartResult& pr : found.parts) {
+    if (pr.reference) continue;
+    const auto v = scene.variations.find(pr.name);
+    const Transform tv = v == scene.variations.end() ? Transform::Identity() : v->second;
+    nlohmann::ordered_json pj;
+    pj["name"] = pr.name;
+    pj["found_shift_mm"] = vec(pr.centroid_shift_mm);
+    pj["true_shift_mm"] = vec(tv.translation());
+    pj["ok"] = pr.ok;
+    parts.push_back(pj);
+  }
+  jl_json["parts"] = parts;
+  j["localisation"] = jl_json;
+
+  if (!found.ok()) {
+    j["completed"] = false;
+    j["welds"] = nlohmann::ordered_json::array();
+    if (a.json) {
+      std::cout << j.dump() << std::endl;
+    } else {
+      std::cout << "localisation refused: " << found.reason << '\n';
+    }
+    return kFault;
+  }
+
+  const std::vector<locate::WeldInBase> planned = locate::welds_in_base(job, found);
+  const std::vector<locate::WeldInBase> real = locate::welds_in_base(job, truth);
+  std::vector<runtime::SimJobWeld> welds;
+  for (std::size_t i = 0; i < planned.size() && (a.max_welds <= 0 || static_cast<int>(i) < a.max_welds); ++i) {
+    const job::Weld& w = job.welds[i];
+    runtime::SimJobWeld sw;
+    sw.name = w.name;
+    sw.truth.joint = w.joint;
+    sw.truth.groove_angle_rad = 90 * kDeg;  // the simulator's fillet: plates square
+    sw.truth.seam_points_mm = {real[i].start_mm, real[i].end_mm};
+    sw.truth.up = -real[i].start_posture.col(2);  // out of the corner, toward the torch
+    sw.planned_start_mm = planned[i].start_mm;
+    sw.scan_direction = planned[i].scan_direction;
+    sw.start_posture = planned[i].start_posture;
+    welds.push_back(sw);
+  }
+  runtime::SimJobOptions opt;
+  opt.seed = a.seed;
+  opt.imaging.pixel_noise = 2;
+  runtime::SimJobReport rep;
+  std::string err;
+  if (!runtime::run_job_sim(cell, welds, opt, rep, err)) {
+    std::cerr << a.job << ": " << err << '\n';
+    return kBadInput;
+  }
+
+  nlohmann::ordered_json jw = nlohmann::ordered_json::array();
+  for (const runtime::SimWeldReport& w : rep.welds) {
+    nlohmann::ordered_json o;
+    o["name"] = w.name;
+    o["search"] = to_string(w.search);
+    o["search_frames"] = w.search_frames;
+    o["planned_start_error_mm"] = r4(w.planned_start_error_mm);
+    o["start_error_mm"] = w.search == StartSearchStatus::found ? nlohmann::ordered_json(r4(w.start_error_mm)) : nullptr;
+    o["state"] = w.tracked ? w.tracking.state : std::string("NOT_STARTED");
+    o["tracking_error_mm"] = {{"mean", r4(w.tracking.tracking_error_mm.mean)},
+                              {"max", r4(w.tracking.tracking_error_mm.max)},
+                              {"rmse", r4(w.tracking.tracking_error_mm.rmse)}};
+    o["arc_burn_s"] = r4(w.tracking.arc_burn_s);
+    o["arc_on_at_end"] = w.tracking.arc_on_at_end;
+    o["arc_off_for_transit"] = w.transit.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(w.arc_off_for_transit);
+    o["transit_waypoints"] = w.transit.size();
+    jw.push_back(o);
+  }
+  j["welds"] = jw;
+  j["completed"] = rep.completed;
+  if (a.json) {
+    std::cout << j.dump() << std::endl;
+  } else {
+    std::cout << fmt::format("localised in {:.2f} s: fitness {:.3f}, rmse {:.3f} mm; pose off by {:.3f} mm, {:.4f} deg\n",
+                             found.seconds, found.fitness, found.rmse_mm, err_t.translation().norm(),
+                             rotation_angle_between(Mat3::Identity(), err_t.linear()) / kDeg);
+    for (const runtime::SimWeldReport& w : rep.welds) {
+      std::cout << fmt::format("{}: start {} ({} frames), planned {:.2f} mm off, found {:.3f} mm off; {}, tracking "
+                               "error mean {:.3f} max {:.3f} mm; arc {:.1f} s, {} at the end\n",
+                               w.name, to_string(w.search), w.search_frames, w.planned_start_error_mm, w.start_error_mm,
+                               w.tracked ? w.tracking.state : std::string("not started"),
+                               w.tracking.tracking_error_mm.mean, w.tracking.tracking_error_mm.max,
+                               w.tracking.arc_burn_s, w.tracking.arc_on_at_end ? "ON" : "off");
+    }
+    std::cout << (rep.completed ? "job completed\n" : "job NOT completed\n");
+  }
+  return rep.completed ? kOk : kFault;
+}
+
+#endif
+
+}  // namespace seamtrack::cli
