@@ -17,12 +17,12 @@ welds:
     start_posture_rpy_deg: [-135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
     posture_change:
       at_mm: [300, 70, 10]
       travel_angle_deg: 10
-      work_angle_deg: 40
+      work_angle_deg: -5
       pitch_mm: 14
   - name: stiffener_1_b
     part: stiffener_1
@@ -32,7 +32,7 @@ welds:
     start_posture_rpy_deg: [135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
   - name: stiffener_2_a
     part: stiffener_2
@@ -42,7 +42,7 @@ welds:
     start_posture_rpy_deg: [-135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
   - name: stiffener_2_b
     part: stiffener_2
@@ -52,7 +52,7 @@ welds:
     start_posture_rpy_deg: [135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
   - name: stiffener_3_a
     part: stiffener_3
@@ -62,7 +62,7 @@ welds:
     start_posture_rpy_deg: [-135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
   - name: stiffener_3_b
     part: stiffener_3
@@ -72,7 +72,7 @@ welds:
     start_posture_rpy_deg: [135, -0, 0]
     scan_direction: [1, 0, 0]
     travel_angle_deg: 0
-    work_angle_deg: 45
+    work_angle_deg: 0
     pitch_mm: 15
 localisation:
   max_depth_mm: 2500

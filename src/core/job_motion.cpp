@@ -49,11 +49,21 @@ bool same_pose(const Transform& a, const Transform& b) {
 
 }  // namespace
 
+double transit_height_mm(const Vec3& p, const TransitConfig& cfg) noexcept {
+  const double n = cfg.up.norm();
+  return n > 0 ? (p - cfg.plane_point_mm).dot(cfg.up) / n : 0.0;
+}
+
 std::vector<Transform> transit_waypoints(const Transform& from, const Transform& to, const TransitConfig& cfg) {
   if (!finite_pose(from) || !finite_pose(to)) throw std::invalid_argument("transit: a pose is not finite");
   if (!(cfg.lift_mm > 0) || !std::isfinite(cfg.lift_mm))
     throw std::invalid_argument("transit: lift_mm must be > 0 (got " + std::to_string(cfg.lift_mm) + ")");
-  if (!std::isfinite(cfg.clearance_z_mm)) throw std::invalid_argument("transit: clearance_z_mm is not finite");
+  if (!std::isfinite(cfg.clearance_mm)) throw std::invalid_argument("transit: clearance_mm is not finite");
+  if (!cfg.up.allFinite() || !(cfg.up.norm() > 1e-9) || !cfg.plane_point_mm.allFinite())
+    throw std::invalid_argument("transit: the workpiece's up direction and plane point must be finite, up non-zero");
+  const Vec3 up = cfg.up.normalized();
+  // p raised along up to the clearance height when it is lower.
+  auto raised = [&](const Vec3& p) { return Vec3(p + (cfg.clearance_mm - transit_height_mm(p, cfg)) * up); };
 
   const Mat3 r_from = from.linear();
   const Mat3 r_to = to.linear();
@@ -66,8 +76,8 @@ std::vector<Transform> transit_waypoints(const Transform& from, const Transform&
     if (out.empty() || !same_pose(out.back(), t)) out.push_back(t);
   };
   add(r_from, lift);
-  if (lift.z() < cfg.clearance_z_mm) add(r_to, Vec3(lift.x(), lift.y(), cfg.clearance_z_mm));
-  if (approach.z() < cfg.clearance_z_mm) add(r_to, Vec3(approach.x(), approach.y(), cfg.clearance_z_mm));
+  if (transit_height_mm(lift, cfg) < cfg.clearance_mm) add(r_to, raised(lift));
+  if (transit_height_mm(approach, cfg) < cfg.clearance_mm) add(r_to, raised(approach));
   add(r_to, approach);
   return out;
 }

@@ -63,7 +63,7 @@ config::Schema build_schema() {
          "start.")
       .def_note("from start_mm toward end_mm");
   t.number("welds[].travel_angle_deg", "deg", -89, 89, "Travel angle α.").required();
-  t.number("welds[].work_angle_deg", "deg", -179, 179, "Work angle β.").required();
+  t.number("welds[].work_angle_deg", "deg", -179, 179, "Work angle β, as the cell's tracking.work_angle_deg: about the path frame's X, 0 = the torch along the path frame's Z (a fillet's bisector).").required();
   t.number("welds[].pitch_mm", "mm", 0, 500, "Pitch d: distance torch to seam.").required();
   t.map("welds[].posture_change",
         "Posture-change point x_m and the α, β, d to use after it.")

@@ -89,14 +89,17 @@ Panel stiffened_panel() {
       w.end_mm = Vec3(s.x1 - 10, y, kPlateT);
       w.start_posture = rotation_from_rpy(side == 0 ? -135 * kDeg : 135 * kDeg, 0, 0);
       w.scan_direction = Vec3::UnitX();
+      // alpha, beta as the cell's tracking angles (about the path frame; beta 0: the torch
+      // on the corner's bisector, 45° to both plates, as the start posture holds it).
       w.travel_angle_rad = 0;
-      w.work_angle_rad = 45 * kDeg;
+      w.work_angle_rad = 0;
       w.pitch_mm = 15;
       if (i == 1 && side == 0) {
+        // MULTI Fig. 9's change: 10° more travel angle, 5° of work angle, 1 mm less pitch.
         job::PostureChange c;
         c.at_mm = 0.5 * (w.start_mm + w.end_mm);
         c.travel_angle_rad = 10 * kDeg;
-        c.work_angle_rad = 40 * kDeg;
+        c.work_angle_rad = -5 * kDeg;
         c.pitch_mm = 14;
         w.posture_change = c;
       }

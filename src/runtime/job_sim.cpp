@@ -4,28 +4,42 @@
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
+#include "seamtrack/sim/sim_robot.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
 
 namespace seamtrack::runtime {
 
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell) {
-  // The laser plane in the tool frame, cut with the tool's X axis (y = z = 0).
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
+  // The laser plane in the tool frame, cut with the line y = 0, z = standoff (the tool's X
+  // axis at standoff 0).
   const LaserPlane p = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
-  if (std::abs(p.normal.x()) < 1e-9) return std::nullopt;
-  const double x = -p.d_mm / p.normal.x();
+  if (std::abs(p.normal.x()) < 1e-9 || !std::isfinite(standoff_mm)) return std::nullopt;
+  const double x = -(p.d_mm + p.normal.z() * standoff_mm) / p.normal.x();
   if (!std::isfinite(x)) return std::nullopt;
   return x;
 }
 
-Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point) {
-  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
-  return make_transform(posture, point - look_ahead * posture.col(0));
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm) {
+  const double look_ahead = laser_look_ahead_mm(cell, standoff_mm).value_or(0.0);
+  return make_transform(posture, point - posture * Vec3(look_ahead, 0, standoff_mm));
 }
 
 namespace {
+
+/// The scan stands the tool point off the seam by the weld's pitch, as tracking will.
+double standoff_mm(const config::CellConfig& cell, const SimJobWeld& weld) {
+  return weld.torch ? weld.torch->pitch_mm : cell.tracking.pitch_mm;
+}
+
+/// Where the laser line cuts the seam in the tool frame at the weld's standoff.
+Vec3 laser_point_in_tool(const config::CellConfig& cell, const SimJobWeld& weld) {
+  const double h = standoff_mm(cell, weld);
+  return Vec3(laser_look_ahead_mm(cell, h).value_or(0.0), 0, h);
+}
 
 struct SearchOutcome {
   StartSearchStatus status = StartSearchStatus::not_found;
@@ -39,7 +53,7 @@ SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const 
                    double& start_s, std::uint64_t& frame_index) {
   SearchOutcome out;
   const Vec3 gamma = weld.scan_direction.normalized();
-  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
+  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
   const auto& curve = simcell.workpiece().curve();
   const int w = cell.camera.width_px, h = cell.camera.height_px;
   extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
@@ -53,7 +67,7 @@ SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const 
   while (search.direction() != 0 && out.frames < max_frames) {
     Transform pose = origin;
     pose.translation() += s * gamma;
-    const Vec3 laser = pose * Vec3(look_ahead, 0, 0);
+    const Vec3 laser = pose * laser_in_tool;
     const double hint = curve.closest_arc_length(laser);
     sim::FrameTruth truth;
     simcell.render_at(pose, frame_index++, hint, img, truth);
@@ -74,9 +88,9 @@ SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const 
 /// point can be far off), as a line fitted to the seam points over s and evaluated at s_star.
 std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
                                   const Transform& origin, double s_star, double direction,
-                                  std::uint64_t& frame_index) {
+                                  std::uint64_t& frame_index, int& frames) {
   const Vec3 gamma = weld.scan_direction.normalized();
-  const double look_ahead = laser_look_ahead_mm(cell).value_or(0.0);
+  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
   const int w = cell.camera.width_px, h = cell.camera.height_px;
   extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
                         cell.calibration.sensor_model());
@@ -89,8 +103,9 @@ std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& 
     Transform pose = origin;
     pose.translation() += s * gamma;
     sim::FrameTruth truth;
-    simcell.render_at(pose, frame_index++, simcell.workpiece().curve().closest_arc_length(pose * Vec3(look_ahead, 0, 0)),
-                      img, truth);
+    simcell.render_at(pose, frame_index++, simcell.workpiece().curve().closest_arc_length(pose * laser_in_tool), img,
+                      truth);
+    ++frames;
     const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
     if (!r.valid || !r.has_3d) continue;
     const Vec3 p = pose * (cell.calibration.tool_T_camera * r.seam_cam_mm);
@@ -110,7 +125,7 @@ std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& 
 /// tenth of it, from just before the crossing, places it within the fine step.
 SearchOutcome search_start(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
                            const SimJobOptions& opt) {
-  const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm);
+  const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm, standoff_mm(cell, weld));
   std::uint64_t frame = 0;
   double s_coarse = 0;
   SearchOutcome coarse = scan(cell, simcell, weld, opt.search, origin, 0.0, opt.search_step_mm, s_coarse, frame);
@@ -124,19 +139,111 @@ SearchOutcome search_start(const config::CellConfig& cell, sim::SimCell& simcell
   const double s_star = fine.status == StartSearchStatus::found ? s_fine : s_coarse;
   out.frames = coarse.frames + fine.frames;
   // The weld lies ahead along +Gamma from its start, whichever way the scan found it.
-  if (const auto p = seam_point_at(cell, simcell, weld, origin, s_star, 1.0, frame)) {
+  if (const auto p = seam_point_at(cell, simcell, weld, origin, s_star, 1.0, frame, out.frames)) {
     out.start_mm = *p;
-    out.frames += 9;
   } else {
     // No seam measured past it: the laser's point on the tool's X axis at the crossing.
     Transform pose = origin;
     pose.translation() += s_star * weld.scan_direction.normalized();
-    out.start_mm = pose * Vec3(laser_look_ahead_mm(cell).value_or(0.0), 0, 0);
+    out.start_mm = pose * laser_point_in_tool(cell, weld);
   }
   return out;
 }
 
 }  // namespace
+
+TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from, const std::vector<Transform>& waypoints,
+                          const SimJobOptions& opt) {
+  constexpr double kDegToRad = 3.141592653589793 / 180.0;
+  constexpr double kInPositionMm = 0.2, kInPositionRad = 0.2 * kDegToRad;
+  constexpr int kMaxReseats = 5;
+  constexpr double kSettleSpeedMmS = 2;
+  TransitFlight f;
+  if (waypoints.empty()) {
+    f.reached = true;
+    return f;
+  }
+  VelocityLawConfig law_cfg = PipelineConfig::from_cell(cell).law;
+  law_cfg.travel_speed_mm_s = std::min(opt.transit_speed_mm_s, law_cfg.max_speed_mm_s);
+  law_cfg.max_path_age_s = 0;  // the waypoints are all there: no path stream to go stale
+  VelocityLaw law(law_cfg);
+  // Settling on the last waypoint: slow enough that the robot's dead time and lag carry it
+  // less than the in-position tolerance past the point where the law lets go.
+  VelocityLawConfig settle_cfg = law_cfg;
+  settle_cfg.travel_speed_mm_s = std::min(kSettleSpeedMmS, law_cfg.travel_speed_mm_s);
+  LookaheadBuffer buffer(waypoints.size());
+  double s = 0;
+  Vec3 prev = from.translation();
+  for (const Transform& w : waypoints) {
+    s += (w.translation() - prev).norm();
+    prev = w.translation();
+    PathPoint pp;
+    pp.s_mm = s;
+    pp.path = w;
+    pp.target = w;
+    buffer.push(pp);
+  }
+  hal::ManualClock clock{0};
+  const sim::FaultSchedule no_faults;
+  sim::SimRobot robot(sim::SimRobotParams::from_config(cell.robot, opt.seed), clock, no_faults, from);
+  if (!robot.connect()) return f;
+  const double dt = law.cycle_s();
+  // Bounded: three times the path at the transit speed, plus the rotations' and stops' time.
+  const double limit_s = 3 * s / law_cfg.travel_speed_mm_s + 10 + 2.0 * static_cast<double>(waypoints.size());
+  f.min_clearance_mm = std::numeric_limits<double>::infinity();
+  Vec3 last = from.translation();
+  bool lifted = false;
+  double t = 0;
+  int still = 0, reseats = 0;
+  const Transform& goal = waypoints.back();
+  while (t < limit_s) {
+    t += dt;
+    clock.advance_to(t);
+    hal::RobotState st;
+    if (!robot.latest_state(st)) continue;
+    const MotionCommand cmd = law.step(st.base_T_tool, st.t_s, t, buffer);
+    hal::Twist tw;
+    tw.linear_mm_s = cmd.twist.linear_mm_s;
+    tw.angular_rad_s = cmd.twist.angular_rad_s;
+    robot.send_twist(tw, t);
+    const Transform now = robot.true_pose_now();
+    const Vec3 p = now.translation();
+    f.path_mm += (p - last).norm();
+    f.max_speed_mm_s = std::max(f.max_speed_mm_s, (p - last).norm() / dt);
+    last = p;
+    // The clearance counts from the lift-off point (the first waypoint) to the approach
+    // point (the one before the last): the way down to the scan pose is the search's.
+    if (!lifted && buffer.size() < waypoints.size()) lifted = true;
+    if (lifted && buffer.size() >= 2) f.min_clearance_mm = std::min(f.min_clearance_mm, transit_height_mm(p, opt.transit));
+    const hal::Twist v = robot.velocity();
+    still = buffer.empty() && cmd.standstill() && v.linear_mm_s.norm() < 1e-3 && v.angular_rad_s.norm() < 1e-5
+                ? still + 1
+                : 0;
+    if (still >= 5) {
+      // At rest: in position, or (the robot's lag carried it past, or the rotation was cut
+      // short) the last waypoint once more from here, a bounded number of times.
+      const Transform m = robot.true_pose_now();
+      const bool in_position = (m.translation() - goal.translation()).norm() < kInPositionMm &&
+                               rotation_angle_between(m.linear(), goal.linear()) < kInPositionRad;
+      if (in_position || reseats >= kMaxReseats) break;
+      ++reseats;
+      still = 0;
+      law = VelocityLaw(settle_cfg);
+      PathPoint pp;
+      pp.s_mm = s;
+      pp.path = goal;
+      pp.target = goal;
+      buffer.push(pp);
+    }
+  }
+  const Transform end = robot.true_pose_now();
+  f.time_s = t;
+  f.final_error_mm = (end.translation() - goal.translation()).norm();
+  f.final_error_deg = rotation_angle_between(end.linear(), goal.linear()) / kDegToRad;
+  f.reached = still >= 5 && f.final_error_mm < kInPositionMm && f.final_error_deg * kDegToRad < kInPositionRad;
+  if (!std::isfinite(f.min_clearance_mm)) f.min_clearance_mm = transit_height_mm(end.translation(), opt.transit);
+  return f;
+}
 
 bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld>& welds, const SimJobOptions& opt,
                  SimJobReport& report, std::string& error) {
@@ -192,7 +299,24 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     // it: the run's torch starts on the true seam's continuation, displaced by the error.
     sc.robot.start_s_mm = -*look_ahead;
     sc.robot.start_offset_mm = found.start_mm - x0_true;
-    if (!run_sim(cell, sc, opt.run, wr.tracking, error)) {
+    SimRunOptions run = opt.run;
+    if (weld.posture_change) {
+      // x_m's distance along the seam from the found start, as the path builder counts it.
+      const Vec3 along = weld.scan_direction.normalized();
+      wr.posture_change_s_mm = std::max(0.0, (weld.posture_change->at_mm - found.start_mm).dot(along));
+    }
+    PathBuilderConfig used_path;
+    run.tweak = [&, user = opt.run.tweak](PipelineConfig& pc) {
+      if (user) user(pc);
+      if (weld.torch) pc.path.torch = *weld.torch;
+      if (weld.posture_change) {
+        pc.path.change_at_mm = wr.posture_change_s_mm;
+        pc.path.torch_after = weld.posture_change->after;
+        pc.path.change_blend_mm = opt.posture_blend_mm;
+      }
+      used_path = pc.path;
+    };
+    if (!run_sim(cell, sc, run, wr.tracking, error)) {
       error = wr.name + ": " + error;
       return false;
     }
@@ -204,14 +328,21 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     if (i + 1 < welds.size()) {
       wr.arc_off_for_transit = !wr.tracking.arc_on_at_end;
       const auto& curve = simcell->workpiece().curve();
-      const Transform end = simcell->tool_pose_on_seam(curve.length());
+      // Where the torch stopped: the tracking target at the seam's end.
+      const double len = curve.length();
+      const TorchAngles end_torch = used_path.change_at_mm < 0
+                                        ? used_path.torch
+                                        : torch_angles_at(used_path.torch, used_path.torch_after, len,
+                                                          used_path.change_at_mm, used_path.change_blend_mm);
+      const Transform end = tracking_target(simcell->tool_pose_on_seam(len), end_torch);
       const SimJobWeld& next = welds[i + 1];
-      const Transform next_scan = scan_pose(cell_in, next.start_posture, next.planned_start_mm);
+      const Transform next_scan = scan_pose(cell_in, next.start_posture, next.planned_start_mm, standoff_mm(cell_in, next));
       // transit_waypoints ends on the approach point above next_scan (eq. 25); the scan
       // pose itself is reached from there along the torch axis.
       wr.transit = transit_waypoints(end, next_scan, opt.transit);
       wr.transit.push_back(next_scan);
-      all_ok = all_ok && wr.arc_off_for_transit;
+      wr.flight = fly_transit(cell_in, end, wr.transit, opt);
+      all_ok = all_ok && wr.arc_off_for_transit && wr.flight.reached;
     }
     report.welds.push_back(std::move(wr));
     if (!finished) break;  // a weld that faulted stops the job (the supervisor latched)

@@ -1,5 +1,6 @@
 #include "seamtrack/runtime/sim_run.hpp"
 
+#include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/core/posture.hpp"
 #include "seamtrack/hal/factory.hpp"
 #include "seamtrack/runtime/extraction.hpp"
@@ -23,7 +24,9 @@ constexpr double kRadToDeg = 57.29577951308232;
 /// The true tracking target curve, sampled densely, with a local nearest-point search.
 class TargetCurve {
  public:
-  TargetCurve(const sim::SimCell& cell, const TorchAngles& torch) {
+  /// The torch angles of `path` along the seam: path.torch, or with a posture change
+  /// (change_at_mm >= 0) the same schedule as the path builder's, s from the true seam start.
+  TargetCurve(const sim::SimCell& cell, const PathBuilderConfig& path) {
     const double len = cell.workpiece().curve().length();
     const auto n = static_cast<std::size_t>(std::ceil(len / kTruthStepMm)) + 1;
     s_.reserve(n);
@@ -31,8 +34,13 @@ class TargetCurve {
     for (std::size_t i = 0; i < n; ++i) {
       const double s = std::min(len, static_cast<double>(i) * kTruthStepMm);
       s_.push_back(s);
-      q_.push_back(tracking_target(cell.tool_pose_on_seam(s), torch));
+      q_.push_back(tracking_target(cell.tool_pose_on_seam(s), torch_at(path, s)));
     }
+  }
+
+  static TorchAngles torch_at(const PathBuilderConfig& path, double s_mm) {
+    if (path.change_at_mm < 0) return path.torch;
+    return torch_angles_at(path.torch, path.torch_after, s_mm, path.change_at_mm, path.change_blend_mm);
   }
 
   struct Nearest {
@@ -157,12 +165,12 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   // The scenario's thread_stall faults: the pipeline's threads ask the fault script.
   pc.stall_until = simcell->faults().stall_hook();
   if (opt.tweak) opt.tweak(pc);
-  const TargetCurve truth(*simcell, pc.path.torch);
+  const TargetCurve truth(*simcell, pc.path);
   rep.seam_length_mm = simcell->workpiece().curve().length();
   for (double s = 0;; s += 1.0) {
     const double ss = std::min(s, rep.seam_length_mm);
     rep.seam_mm.push_back(simcell->workpiece().curve().point(ss));
-    rep.target_mm.push_back(tracking_target(simcell->tool_pose_on_seam(ss), pc.path.torch).translation());
+    rep.target_mm.push_back(tracking_target(simcell->tool_pose_on_seam(ss), TargetCurve::torch_at(pc.path, ss)).translation());
     if (ss >= rep.seam_length_mm) break;
   }
   const double dt = 1.0 / pc.law.control_rate_hz;

@@ -32,6 +32,14 @@ for i, x in enumerate(w):
     assert x["arc_burn_s"] > 5, x
     assert x["arc_on_at_end"] is False, x
     assert x["arc_off_for_transit"] is (True if i < 2 else None), x
+    if i < 2:   # the transit flown by the velocity law, clear of the plate
+        t = x["transit"]
+        assert t["reached"] is True and t["final_error_mm"] < 0.2, t
+        assert t["min_clearance_mm"] > 20, t
+    else:
+        assert x["transit"] is None, x
+assert w[0]["posture_change_at_mm"] is not None and abs(w[0]["posture_change_at_mm"] - 250) < 5, w[0]
+assert w[1]["posture_change_at_mm"] is None, w[1]
 print("sim --job: localised %.2f mm / %.3f deg off in %.1f s; starts within %s mm; tracking max %s mm" % (
     loc["pose_error_mm"], loc["pose_error_deg"], loc["seconds"],
     max(x["start_error_mm"] for x in w), max(x["tracking_error_mm"]["max"] for x in w)))

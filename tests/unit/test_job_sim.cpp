@@ -2,6 +2,7 @@
 // where the localisation put it, tracked with the arc on to the end, and the arc is off for
 // the transit to the next weld.
 #include "seamtrack/runtime/job_sim.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 #include "test_support.hpp"
 
@@ -52,6 +53,14 @@ TEST(JobSim, TheLaserLooksAheadOfTheTorch) {
   const Mat3 r = rotation_from_rpy(std::numbers::pi, 0, 0.3);
   const Transform p = scan_pose(cell, r, Vec3(400, 0, 200));
   EXPECT_LT((p * Vec3(*la, 0, 0) - Vec3(400, 0, 200)).norm(), 1e-9);
+  // Stood off 15 mm: the point is 15 mm along the tool's Z from the tool's X axis, in the
+  // laser plane; the tool point is 15 mm from the seam line.
+  const auto la15 = laser_look_ahead_mm(cell, 15);
+  ASSERT_TRUE(la15.has_value());
+  const Transform q = scan_pose(cell, r, Vec3(400, 0, 200), 15);
+  EXPECT_LT((q * Vec3(*la15, 0, 15) - Vec3(400, 0, 200)).norm(), 1e-9);
+  const LaserPlane lp = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
+  EXPECT_NEAR(lp.normal.dot(Vec3(*la15, 0, 15)) + lp.d_mm, 0, 1e-9);
 }
 
 TEST(JobSim, ThreeFilletWeldsFromAnInexactLocalisation) {
@@ -66,6 +75,7 @@ TEST(JobSim, ThreeFilletWeldsFromAnInexactLocalisation) {
   };
   SimJobOptions opt;
   opt.imaging.pixel_noise = 2;
+  opt.transit.plane_point_mm = Vec3(0, 0, 200);  // the plate's top
   SimJobReport rep;
   std::string err;
   ASSERT_TRUE(run_job_sim(cell, job, opt, rep, err)) << err;
@@ -88,10 +98,48 @@ TEST(JobSim, ThreeFilletWeldsFromAnInexactLocalisation) {
       EXPECT_TRUE(w.arc_off_for_transit) << w.name;
       ASSERT_GE(w.transit.size(), 2u);
       for (const Transform& t : w.transit) EXPECT_TRUE(t.matrix().allFinite());
+      // Flown by the velocity law: at the next scan pose, never below the lift-off height
+      // above the plate once off the weld, within the robot's speed limit.
+      std::printf("[ job ]   transit: %s in %.1f s, %.0f mm, lowest %.1f mm above the plate, max %.1f mm/s, "
+                  "%.3f mm off at the end\n",
+                  w.flight.reached ? "reached" : "NOT reached", w.flight.time_s, w.flight.path_mm,
+                  w.flight.min_clearance_mm, w.flight.max_speed_mm_s, w.flight.final_error_mm);
+      EXPECT_TRUE(w.flight.reached) << w.name;
+      EXPECT_LT(w.flight.final_error_mm, 0.5) << w.name;
+      EXPECT_GT(w.flight.min_clearance_mm, 20.0) << w.name;
+      EXPECT_LE(w.flight.max_speed_mm_s, opt.transit_speed_mm_s * 1.05) << w.name;
+      EXPECT_GT(w.flight.path_mm, 60.0) << w.name;  // up 30, across, down 30 at least
     } else {
       EXPECT_TRUE(w.transit.empty());
     }
   }
+  EXPECT_TRUE(rep.completed);
+}
+
+// MULTI Fig. 9: the torch angles change at x_m, halfway along the weld. The truth evaluator
+// follows the same schedule: a pipeline that kept the first angles would be ~3 mm off the
+// targets past x_m (10 deg less travel angle at 15 mm pitch, 5 deg of work angle, 2 mm
+// less pitch).
+TEST(JobSim, ThePostureChangesAtXm) {
+  const config::CellConfig cell = test::sim_cell();
+  SimJobWeld w = planned("with x_m", fillet({Vec3(400, -60, 200), Vec3(400, 60, 200)}), Vec3(0, -3, 0.3), 0.5);
+  w.torch = TorchAngles{10 * kDeg, 0, 15};
+  const Vec3 x0 = w.planned_start_mm;
+  w.posture_change = SimJobWeld::PostureChange{x0 + 60 * w.scan_direction, TorchAngles{0, -5 * kDeg, 13}};
+  SimJobOptions opt;
+  SimJobReport rep;
+  std::string err;
+  ASSERT_TRUE(run_job_sim(cell, {w}, opt, rep, err)) << err;
+  ASSERT_EQ(rep.welds.size(), 1u);
+  const SimWeldReport& r = rep.welds[0];
+  std::printf("[ job ] posture change at %.2f mm: %s, tracking error mean %.3f max %.3f mm, orientation max %.2f deg\n",
+              r.posture_change_s_mm, r.tracking.state.c_str(), r.tracking.tracking_error_mm.mean,
+              r.tracking.tracking_error_mm.max, r.tracking.orientation_error_deg.max);
+  EXPECT_NEAR(r.posture_change_s_mm, 60, 4);  // from the found start, which is ~3 mm off the planned
+  EXPECT_EQ(r.tracking.state, "FINISHED");
+  for (const auto& f : r.tracking.fault_records) ADD_FAILURE() << "fault " << f.type << " at " << f.detected_s;
+  EXPECT_LT(r.tracking.tracking_error_mm.max, 0.5);
+  EXPECT_LT(r.tracking.orientation_error_deg.max, 3.0);
   EXPECT_TRUE(rep.completed);
 }
 
@@ -110,6 +158,24 @@ TEST(JobSim, AStartTooFarOffIsNotFoundAndTheJobStops) {
   EXPECT_EQ(rep.welds[0].search, StartSearchStatus::not_found);
   EXPECT_FALSE(rep.welds[0].tracked);
   EXPECT_FALSE(rep.completed);
+}
+
+TEST(JobSim, ATransitIsFlownWithinTheLimitsAndBounded) {
+  const config::CellConfig cell = test::sim_cell();
+  const Mat3 down = rotation_from_rpy(std::numbers::pi, 0, 0);
+  const Transform from = make_transform(down, Vec3(400, 0, 215));
+  const Transform to = make_transform(down * rot_z(std::numbers::pi / 2), Vec3(500, 150, 215));
+  SimJobOptions opt;
+  opt.transit.plane_point_mm = Vec3(0, 0, 200);
+  const std::vector<Transform> wps = transit_waypoints(from, to, opt.transit);
+  const TransitFlight f = fly_transit(cell, from, wps, opt);
+  EXPECT_TRUE(f.reached);
+  EXPECT_LT(f.final_error_mm, 0.5);
+  EXPECT_LT(f.final_error_deg, 0.5);
+  EXPECT_GT(f.min_clearance_mm, 40.0);  // lifted 30 from 15 above the plate, crossed at 50
+  EXPECT_LE(f.max_speed_mm_s, opt.transit_speed_mm_s * 1.05);
+  // Nothing to fly: there already.
+  EXPECT_TRUE(fly_transit(cell, from, {}, opt).reached);
 }
 
 TEST(JobSim, BadJobsAreRefusedWithAReason) {

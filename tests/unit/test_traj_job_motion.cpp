@@ -149,6 +149,31 @@ TEST(TrajTransit, LiftCrossAtClearanceAndComeDownToTheApproachPoint) {
   Transform bad = end1;
   bad.translation().x() = std::nan("");
   EXPECT_THROW(transit_waypoints(bad, start2, cfg), std::invalid_argument);
+  TransitConfig no_up = cfg;
+  no_up.up = Vec3::Zero();
+  EXPECT_THROW(transit_waypoints(end1, start2, no_up), std::invalid_argument);
+}
+
+// A workpiece whose top is not the base's XY plane (tilted 30 deg about X, 200 mm up): the
+// clearance is measured along its up, not along the base's Z.
+TEST(TrajTransit, ClearanceAlongATiltedWorkpiecesUp) {
+  const Mat3 tilt = rot_x(std::numbers::pi / 6);
+  TransitConfig cfg{30, 80};
+  cfg.up = tilt * Vec3::UnitZ();
+  cfg.plane_point_mm = Vec3(0, 0, 200);
+  const Mat3 down = tilt * rotation_from_rpy(std::numbers::pi, 0, 0);  // torch square to the top
+  const Transform end1 = make_transform(down, cfg.plane_point_mm + tilt * Vec3(400, 0, 10));
+  const Transform start2 = make_transform(down, cfg.plane_point_mm + tilt * Vec3(100, 300, 10));
+  const auto w = transit_waypoints(end1, start2, cfg);
+  ASSERT_EQ(w.size(), 4u);
+  EXPECT_NEAR(transit_height_mm(w[0].translation(), cfg), 40, 1e-9);  // lifted along -Z_t = up
+  EXPECT_NEAR(transit_height_mm(w[1].translation(), cfg), 80, 1e-9);
+  EXPECT_NEAR(transit_height_mm(w[2].translation(), cfg), 80, 1e-9);
+  // Raised straight up the workpiece's normal: the in-plane position is kept.
+  EXPECT_LT((w[1].translation() - (cfg.plane_point_mm + tilt * Vec3(400, 0, 80))).norm(), 1e-9);
+  EXPECT_LT((w[2].translation() - (cfg.plane_point_mm + tilt * Vec3(100, 300, 80))).norm(), 1e-9);
+  // In base Z the crossing is not level (it would be with the old base-Z clearance).
+  EXPECT_GT(std::abs(w[1].translation().z() - w[2].translation().z()), 100);
 }
 
 // The watched stripe segment as the torch scans along Gamma: long before the weld's start

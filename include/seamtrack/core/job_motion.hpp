@@ -57,15 +57,22 @@ TorchAngles torch_angles_at(const TorchAngles& before, const TorchAngles& after,
 
 struct TransitConfig {
   double lift_mm = 30;           // back-off along -Z_t at the end of a weld (also r of eq. 25)
-  double clearance_z_mm = 50;    // the crossing height in the base frame: waypoints of the
-                                 // crossing are at least this high (z >= clearance_z_mm)
+  double clearance_mm = 50;      // the crossing height: waypoints of the crossing are at
+                                 // least this high above the workpiece's top plane
+  Vec3 up = Vec3::UnitZ();       // the workpiece's up (its top plane's normal, base frame; the
+                                 // localised pose's Z for a panel), any length > 0
+  Vec3 plane_point_mm = Vec3::Zero();  // a point of that top plane (base frame)
 };
 
+/// Height of p above the plane of `cfg` (along cfg.up, normalised).
+double transit_height_mm(const Vec3& p, const TransitConfig& cfg) noexcept;
+
 /// Waypoints from the end of one weld to the approach point of the next: the lift-off
-/// point above `from`, the same two raised to the clearance height where they are lower,
+/// point above `from`, the same two raised (along cfg.up) to the clearance height where
+/// they are lower,
 /// and the approach point of `to` (to's posture from the first raised point on). Every
 /// waypoint is a full pose; consecutive duplicates are dropped. Throws std::invalid_argument
-/// on a non-finite input or a non-positive lift (job start-up only).
+/// on a non-finite input, a non-positive lift or a zero `up` (job start-up only).
 std::vector<Transform> transit_waypoints(const Transform& from, const Transform& to, const TransitConfig& cfg);
 
 // ---- exact start point (MULTI §3.2.4, Fig. 11) ----

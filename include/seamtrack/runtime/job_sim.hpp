@@ -2,22 +2,27 @@
 // A multi-weld job in the simulated cell (issue 9, MULTI §3.2): for each weld, from where the
 // localisation says it is,
 //   1. the start posture and the scan pose: the torch backed off so the laser line, which
-//      stands look_ahead ahead of the torch, falls on the planned start x0;
+//      stands look_ahead ahead of the torch, falls on the planned start x0, the tool point
+//      the weld's pitch off the seam;
 //   2. the exact start (Fig. 11): the tool steps along the scan direction Gamma, frame by
 //      frame rendered and extracted, until the stripe's length passes the threshold
 //      (StartPointSearch); the start is the measured seam point carried back to the crossing;
 //   3. tracking, arc on, from there to the end: the closed-loop run of the real pipeline
 //      (run_sim) with the torch where the search left it (the search's error included);
 //      arc off at the end;
-//   4. the transit to the next weld's scan pose (transit_waypoints), arc off.
+//   4. the transit to the next weld's scan pose, arc off: transit_waypoints flown by the
+//      velocity law against a simulated robot (fly_transit), the clearance above the
+//      workpiece's top plane measured on the flown path.
 // Each weld's workpiece is its own simulated cell (the camera sees one joint at a time).
-// The search and the transit are kinematic (the tool is put at each pose); tracking runs the
-// pipeline's threads in lockstep against the simulated robot. Not a real-time path.
+// The search is kinematic (the tool is put at each pose, step and shoot); the transit is
+// flown in closed loop (simulated robot, velocity law); tracking runs the pipeline's threads
+// in lockstep against the simulated robot. Not a real-time path.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/runtime/sim_run.hpp"
 #include "seamtrack/sim/scenario.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +35,30 @@ struct SimJobWeld {
   Vec3 planned_start_mm = Vec3::Zero();   // x0 from the localisation
   Vec3 scan_direction = Vec3::UnitX();    // Gamma (any length > 0)
   Mat3 start_posture = Mat3::Identity();  // B_R_t at the start (eq. 24); X should lie along Gamma
+  /// alpha, beta, d of the weld (the job file's); nullopt: the cell's tracking angles.
+  std::optional<TorchAngles> torch;
+  /// The posture change (MULTI Fig. 9): x_m where the localisation put it (base frame) and
+  /// the angles after it. Tracking switches at x_m's distance along the seam from the start
+  /// found by the search (PathBuilderConfig::change_at_mm), blended over posture_blend_mm.
+  struct PostureChange {
+    Vec3 at_mm = Vec3::Zero();
+    TorchAngles after;
+  };
+  std::optional<PostureChange> posture_change;
+};
+
+/// The transit flown: the velocity law through the waypoints against a simulated robot.
+struct TransitFlight {
+  bool reached = false;         // at rest at the last waypoint, within 0.2 mm and 0.2 deg (the
+                                // last waypoint is flown again, up to 5 times, when the robot's
+                                // lag left it short or past)
+  double time_s = 0;            // simulated
+  double path_mm = 0;           // length of the true tool path
+  double min_clearance_mm = 0;  // lowest height of the tool point above the workpiece's top
+                                // plane (TransitConfig up/plane) from the lift-off point to
+                                // the approach point
+  double max_speed_mm_s = 0;    // of the true tool
+  double final_error_mm = 0, final_error_deg = 0;  // to the last waypoint
 };
 
 struct SimJobOptions {
@@ -40,7 +69,9 @@ struct SimJobOptions {
   /// crosses the seam line, the stripe's middle.
   StartSearchConfig search{350, StartLength::longer, 40, 2, 10};
   double search_step_mm = 0.5;       // tool travel per frame while scanning
-  TransitConfig transit;
+  TransitConfig transit;             // up / plane_point_mm: the localised workpiece's top
+  double transit_speed_mm_s = 60;    // the velocity law's speed between welds (<= the cell's limit)
+  double posture_blend_mm = 10;      // the posture change's blend (PathBuilderConfig::change_blend_mm)
   sim::ImagingSpec imaging;          // disturbances of every weld's images
   std::uint64_t seed = 1;
   double weld_duration_s = 90;       // simulated time limit of each weld's tracking run
@@ -57,7 +88,9 @@ struct SimWeldReport {
   bool tracked = false;               // the tracking run was made (the start was found)
   SimReport tracking;                 // its report: state, tracking error, arc, faults
   std::vector<Transform> transit;     // waypoints to the next weld (empty for the last)
+  TransitFlight flight;               // the transit flown (the last weld: none)
   bool arc_off_for_transit = false;   // the welder's arc was off when the transit began
+  double posture_change_s_mm = -1;    // where tracking changed the posture (-1: no change)
 };
 
 struct SimJobReport {
@@ -65,12 +98,20 @@ struct SimJobReport {
   bool completed = false;  // every weld found and FINISHED, the arc off between and after
 };
 
-/// The scan pose: the tool at the start posture with the laser on `point` (the torch
-/// look_ahead back along the posture's X).
-Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point);
-/// How far ahead of the torch point, along the tool's X, the laser plane cuts the tool's X
-/// axis (from the calibration's laser plane and tool_T_camera). nullopt when it does not.
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell);
+/// The scan pose: the tool at the start posture with the laser on `point` and the tool
+/// point standoff_mm off it along the posture's -Z (the weld's pitch: the wire tip never
+/// touches the plate), look-ahead back along the posture's X.
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm = 0);
+/// How far ahead of the tool point, along the tool's X, the laser plane cuts the line
+/// {y = 0, z = standoff_mm} of the tool frame (the tool's X axis at 0), from the
+/// calibration's laser plane and tool_T_camera. nullopt when it does not.
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm = 0);
+
+/// Flies `waypoints` from `from` with the cell's velocity law (its limits, speed
+/// options.transit_speed_mm_s) against a simulated robot (the cell's robot model), at the
+/// control rate, bounded in simulated time. The clearance is measured with options.transit.
+TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from, const std::vector<Transform>& waypoints,
+                          const SimJobOptions& options);
 
 /// Runs the job. False with `error` when a weld's cell or run cannot be built; a weld whose
 /// start is not found is reported (search status) and the job stops there.

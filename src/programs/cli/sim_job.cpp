@@ -168,10 +168,20 @@ int run_sim_job(const SimJobArgs& a) {
     sw.planned_start_mm = planned[i].start_mm;
     sw.scan_direction = planned[i].scan_direction;
     sw.start_posture = planned[i].start_posture;
+    sw.torch = TorchAngles{w.travel_angle_rad, w.work_angle_rad, w.pitch_mm};
+    if (w.posture_change && planned[i].posture_change_mm) {
+      const job::PostureChange& pc = *w.posture_change;
+      sw.posture_change = runtime::SimJobWeld::PostureChange{
+          *planned[i].posture_change_mm, TorchAngles{pc.travel_angle_rad, pc.work_angle_rad, pc.pitch_mm}};
+    }
     welds.push_back(sw);
   }
   runtime::SimJobOptions opt;
   opt.seed = a.seed;
+  // Clearance between welds above the plate's top as localised: the CAD frame's XY plane
+  // at the plate's top (z of the welds' start), along the CAD Z.
+  opt.transit.up = found.base_T_cad.linear().col(2);
+  opt.transit.plane_point_mm = found.base_T_cad * Vec3(0, 0, job.welds.empty() ? 0.0 : job.welds.front().start_mm.z());
   opt.imaging.pixel_noise = 2;
   runtime::SimJobReport rep;
   std::string err;
@@ -196,6 +206,18 @@ int run_sim_job(const SimJobArgs& a) {
     o["arc_on_at_end"] = w.tracking.arc_on_at_end;
     o["arc_off_for_transit"] = w.transit.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(w.arc_off_for_transit);
     o["transit_waypoints"] = w.transit.size();
+    if (w.transit.empty()) {
+      o["transit"] = nullptr;
+    } else {
+      o["transit"] = {{"reached", w.flight.reached},
+                      {"time_s", r4(w.flight.time_s)},
+                      {"path_mm", r4(w.flight.path_mm)},
+                      {"min_clearance_mm", r4(w.flight.min_clearance_mm)},
+                      {"max_speed_mm_s", r4(w.flight.max_speed_mm_s)},
+                      {"final_error_mm", r4(w.flight.final_error_mm)}};
+    }
+    o["posture_change_at_mm"] = w.posture_change_s_mm < 0 ? nlohmann::ordered_json(nullptr)
+                                                          : nlohmann::ordered_json(r4(w.posture_change_s_mm));
     jw.push_back(o);
   }
   j["welds"] = jw;
@@ -213,6 +235,11 @@ int run_sim_job(const SimJobArgs& a) {
                                w.tracked ? w.tracking.state : std::string("not started"),
                                w.tracking.tracking_error_mm.mean, w.tracking.tracking_error_mm.max,
                                w.tracking.arc_burn_s, w.tracking.arc_on_at_end ? "ON" : "off");
+      if (!w.transit.empty())
+        std::cout << fmt::format("  transit to the next weld: {}, {:.1f} s, {:.0f} mm, {:.1f} mm clear of the plate "
+                                 "at the lowest, {:.2f} mm off at the end\n",
+                                 w.flight.reached ? "reached" : "NOT reached", w.flight.time_s, w.flight.path_mm,
+                                 w.flight.min_clearance_mm, w.flight.final_error_mm);
     }
     std::cout << (rep.completed ? "job completed\n" : "job NOT completed\n");
   }
