@@ -192,7 +192,10 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
   const double limit_s = 3 * s / law_cfg.travel_speed_mm_s + 10 + 2.0 * static_cast<double>(waypoints.size());
   f.min_clearance_mm = std::numeric_limits<double>::infinity();
   Vec3 last = from.translation();
-  bool lifted = false;
+  // The crossing: the segments between two waypoints at or above the clearance height.
+  std::vector<char> high(waypoints.size());
+  for (std::size_t k = 0; k < waypoints.size(); ++k)
+    high[k] = transit_height_mm(waypoints[k].translation(), opt.transit) >= opt.transit.clearance_mm - 1e-6;
   double t = 0;
   int still = 0, reseats = 0;
   const Transform& goal = waypoints.back();
@@ -211,10 +214,10 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
     f.path_mm += (p - last).norm();
     f.max_speed_mm_s = std::max(f.max_speed_mm_s, (p - last).norm() / dt);
     last = p;
-    // The clearance counts from the lift-off point (the first waypoint) to the approach
-    // point (the one before the last): the way down to the scan pose is the search's.
-    if (!lifted && buffer.size() < waypoints.size()) lifted = true;
-    if (lifted && buffer.size() >= 2) f.min_clearance_mm = std::min(f.min_clearance_mm, transit_height_mm(p, opt.transit));
+    // Flying from waypoint k - 1 to k (k = the front of the buffer).
+    const std::size_t k = waypoints.size() - buffer.size();
+    if (!buffer.empty() && k > 0 && high[k - 1] && high[k])
+      f.min_clearance_mm = std::min(f.min_clearance_mm, transit_height_mm(p, opt.transit));
     const hal::Twist v = robot.velocity();
     still = buffer.empty() && cmd.standstill() && v.linear_mm_s.norm() < 1e-3 && v.angular_rad_s.norm() < 1e-5
                 ? still + 1
@@ -241,7 +244,7 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
   f.final_error_mm = (end.translation() - goal.translation()).norm();
   f.final_error_deg = rotation_angle_between(end.linear(), goal.linear()) / kDegToRad;
   f.reached = still >= 5 && f.final_error_mm < kInPositionMm && f.final_error_deg * kDegToRad < kInPositionRad;
-  if (!std::isfinite(f.min_clearance_mm)) f.min_clearance_mm = transit_height_mm(end.translation(), opt.transit);
+  if (!std::isfinite(f.min_clearance_mm)) f.min_clearance_mm = -1;  // no crossing at the clearance height
   return f;
 }
 

@@ -32,10 +32,10 @@ for i, x in enumerate(w):
     assert x["arc_burn_s"] > 5, x
     assert x["arc_on_at_end"] is False, x
     assert x["arc_off_for_transit"] is (True if i < 2 else None), x
-    if i < 2:   # the transit flown by the velocity law, clear of the plate
+    if i < 2:   # the transit flown by the velocity law, above the whole workpiece
         t = x["transit"]
         assert t["reached"] is True and t["final_error_mm"] < 0.2, t
-        assert t["min_clearance_mm"] > 20, t
+        assert t["min_clearance_mm"] > 29, t   # crossing 30 mm above the tallest stiffener
     else:
         assert x["transit"] is None, x
 assert w[0]["posture_change_at_mm"] is not None and abs(w[0]["posture_change_at_mm"] - 250) < 5, w[0]

@@ -98,15 +98,15 @@ TEST(JobSim, ThreeFilletWeldsFromAnInexactLocalisation) {
       EXPECT_TRUE(w.arc_off_for_transit) << w.name;
       ASSERT_GE(w.transit.size(), 2u);
       for (const Transform& t : w.transit) EXPECT_TRUE(t.matrix().allFinite());
-      // Flown by the velocity law: at the next scan pose, never below the lift-off height
-      // above the plate once off the weld, within the robot's speed limit.
-      std::printf("[ job ]   transit: %s in %.1f s, %.0f mm, lowest %.1f mm above the plate, max %.1f mm/s, "
+      // Flown by the velocity law: at the next scan pose, crossing at the clearance height
+      // above the plate, within the robot's speed limit.
+      std::printf("[ job ]   transit: %s in %.1f s, %.0f mm, crossing at least %.1f mm above the plate, max %.1f mm/s, "
                   "%.3f mm off at the end\n",
                   w.flight.reached ? "reached" : "NOT reached", w.flight.time_s, w.flight.path_mm,
                   w.flight.min_clearance_mm, w.flight.max_speed_mm_s, w.flight.final_error_mm);
       EXPECT_TRUE(w.flight.reached) << w.name;
       EXPECT_LT(w.flight.final_error_mm, 0.5) << w.name;
-      EXPECT_GT(w.flight.min_clearance_mm, 20.0) << w.name;
+      EXPECT_GT(w.flight.min_clearance_mm, opt.transit.clearance_mm - 1.0) << w.name;
       EXPECT_LE(w.flight.max_speed_mm_s, opt.transit_speed_mm_s * 1.05) << w.name;
       EXPECT_GT(w.flight.path_mm, 60.0) << w.name;  // up 30, across, down 30 at least
     } else {
@@ -172,7 +172,7 @@ TEST(JobSim, ATransitIsFlownWithinTheLimitsAndBounded) {
   EXPECT_TRUE(f.reached);
   EXPECT_LT(f.final_error_mm, 0.5);
   EXPECT_LT(f.final_error_deg, 0.5);
-  EXPECT_GT(f.min_clearance_mm, 40.0);  // lifted 30 from 15 above the plate, crossed at 50
+  EXPECT_GT(f.min_clearance_mm, opt.transit.clearance_mm - 1.0);  // crossed at 50 above the plate
   EXPECT_LE(f.max_speed_mm_s, opt.transit_speed_mm_s * 1.05);
   // Nothing to fly: there already.
   EXPECT_TRUE(fly_transit(cell, from, {}, opt).reached);

@@ -55,8 +55,8 @@ struct TransitFlight {
   double time_s = 0;            // simulated
   double path_mm = 0;           // length of the true tool path
   double min_clearance_mm = 0;  // lowest height of the tool point above the workpiece's top
-                                // plane (TransitConfig up/plane) from the lift-off point to
-                                // the approach point
+                                // (TransitConfig up/plane) while crossing: between two
+                                // waypoints at the clearance height (-1: no such segment)
   double max_speed_mm_s = 0;    // of the true tool
   double final_error_mm = 0, final_error_deg = 0;  // to the last waypoint
 };

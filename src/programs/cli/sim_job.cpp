@@ -178,10 +178,11 @@ int run_sim_job(const SimJobArgs& a) {
   }
   runtime::SimJobOptions opt;
   opt.seed = a.seed;
-  // Clearance between welds above the plate's top as localised: the CAD frame's XY plane
-  // at the plate's top (z of the welds' start), along the CAD Z.
+  // Clearance between welds above the whole workpiece as localised: the top of the model's
+  // bounding box along the CAD Z (the tallest stiffener), the CAD Z being the panel's up.
   opt.transit.up = found.base_T_cad.linear().col(2);
-  opt.transit.plane_point_mm = found.base_T_cad * Vec3(0, 0, job.welds.empty() ? 0.0 : job.welds.front().start_mm.z());
+  opt.transit.plane_point_mm = found.base_T_cad * Vec3(0, 0, hi.z());
+  opt.transit.clearance_mm = 30;
   opt.imaging.pixel_noise = 2;
   runtime::SimJobReport rep;
   std::string err;
@@ -236,8 +237,8 @@ int run_sim_job(const SimJobArgs& a) {
                                w.tracking.tracking_error_mm.mean, w.tracking.tracking_error_mm.max,
                                w.tracking.arc_burn_s, w.tracking.arc_on_at_end ? "ON" : "off");
       if (!w.transit.empty())
-        std::cout << fmt::format("  transit to the next weld: {}, {:.1f} s, {:.0f} mm, {:.1f} mm clear of the plate "
-                                 "at the lowest, {:.2f} mm off at the end\n",
+        std::cout << fmt::format("  transit to the next weld: {}, {:.1f} s, {:.0f} mm, crossing at least {:.1f} mm "
+                                 "above the workpiece's top, {:.2f} mm off at the end\n",
                                  w.flight.reached ? "reached" : "NOT reached", w.flight.time_s, w.flight.path_mm,
                                  w.flight.min_clearance_mm, w.flight.final_error_mm);
     }
