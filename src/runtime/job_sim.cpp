@@ -1,5 +1,6 @@
 #include "seamtrack/runtime/job_sim.hpp"
 
+#include "seamtrack/core/waypoint_move.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/runtime/extraction.hpp"
@@ -154,96 +155,63 @@ SearchOutcome search_start(const config::CellConfig& cell, sim::SimCell& simcell
 
 TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from, const std::vector<Transform>& waypoints,
                           const SimJobOptions& opt) {
-  constexpr double kDegToRad = 3.141592653589793 / 180.0;
-  constexpr double kInPositionMm = 0.2, kInPositionRad = 0.2 * kDegToRad;
-  constexpr int kMaxReseats = 5;
-  constexpr double kSettleSpeedMmS = 2;
   TransitFlight f;
   if (waypoints.empty()) {
     f.reached = true;
     return f;
   }
-  VelocityLawConfig law_cfg = PipelineConfig::from_cell(cell).law;
-  law_cfg.travel_speed_mm_s = std::min(opt.transit_speed_mm_s, law_cfg.max_speed_mm_s);
-  law_cfg.max_path_age_s = 0;  // the waypoints are all there: no path stream to go stale
-  VelocityLaw law(law_cfg);
-  // Settling on the last waypoint: slow enough that the robot's dead time and lag carry it
-  // less than the in-position tolerance past the point where the law lets go.
-  VelocityLawConfig settle_cfg = law_cfg;
-  settle_cfg.travel_speed_mm_s = std::min(kSettleSpeedMmS, law_cfg.travel_speed_mm_s);
-  LookaheadBuffer buffer(waypoints.size());
-  double s = 0;
-  Vec3 prev = from.translation();
-  for (const Transform& w : waypoints) {
-    s += (w.translation() - prev).norm();
-    prev = w.translation();
-    PathPoint pp;
-    pp.s_mm = s;
-    pp.path = w;
-    pp.target = w;
-    buffer.push(pp);
-  }
+  const VelocityLawConfig law = PipelineConfig::from_cell(cell).law;
+  WaypointMoveConfig mc;
+  mc.speed_mm_s = opt.transit_speed_mm_s;
+  WaypointMove move(law, mc, waypoints.size());
+  if (!move.start(waypoints)) return f;
   hal::ManualClock clock{0};
   const sim::FaultSchedule no_faults;
   sim::SimRobot robot(sim::SimRobotParams::from_config(cell.robot, opt.seed), clock, no_faults, from);
   if (!robot.connect()) return f;
-  const double dt = law.cycle_s();
-  // Bounded: three times the path at the transit speed, plus the rotations' and stops' time.
-  const double limit_s = 3 * s / law_cfg.travel_speed_mm_s + 10 + 2.0 * static_cast<double>(waypoints.size());
+  const double dt = 1.0 / law.control_rate_hz;
+  double path = 0;
+  for (std::size_t k = 1; k < waypoints.size(); ++k)
+    path += (waypoints[k].translation() - waypoints[k - 1].translation()).norm();
+  path += (waypoints.front().translation() - from.translation()).norm();
+  // Bounded: three times the path at the transit speed, plus time for the rotations, the
+  // stops and the settling.
+  const double limit_s = 3 * path / std::min(mc.speed_mm_s, law.max_speed_mm_s) + 10 +
+                         2.0 * static_cast<double>(waypoints.size()) + 5.0 * mc.max_settles;
   f.min_clearance_mm = std::numeric_limits<double>::infinity();
-  Vec3 last = from.translation();
   // The crossing: the segments between two waypoints at or above the clearance height.
   std::vector<char> high(waypoints.size());
   for (std::size_t k = 0; k < waypoints.size(); ++k)
     high[k] = transit_height_mm(waypoints[k].translation(), opt.transit) >= opt.transit.clearance_mm - 1e-6;
+  Vec3 last = from.translation();
   double t = 0;
-  int still = 0, reseats = 0;
-  const Transform& goal = waypoints.back();
-  while (t < limit_s) {
+  MoveStatus st = move.status();
+  while (t < limit_s && (st == MoveStatus::moving || st == MoveStatus::settling)) {
     t += dt;
     clock.advance_to(t);
-    hal::RobotState st;
-    if (!robot.latest_state(st)) continue;
-    const MotionCommand cmd = law.step(st.base_T_tool, st.t_s, t, buffer);
+    hal::RobotState rs;
+    if (!robot.latest_state(rs)) continue;
+    Twist cmd;
+    st = move.step(rs.base_T_tool, rs.t_s, t, cmd);
     hal::Twist tw;
-    tw.linear_mm_s = cmd.twist.linear_mm_s;
-    tw.angular_rad_s = cmd.twist.angular_rad_s;
+    tw.linear_mm_s = cmd.linear_mm_s;
+    tw.angular_rad_s = cmd.angular_rad_s;
     robot.send_twist(tw, t);
-    const Transform now = robot.true_pose_now();
-    const Vec3 p = now.translation();
+    const Vec3 p = robot.true_pose_now().translation();
     f.path_mm += (p - last).norm();
     f.max_speed_mm_s = std::max(f.max_speed_mm_s, (p - last).norm() / dt);
     last = p;
-    // Flying from waypoint k - 1 to k (k = the front of the buffer).
-    const std::size_t k = waypoints.size() - buffer.size();
-    if (!buffer.empty() && k > 0 && high[k - 1] && high[k])
+    // Flying from waypoint k - 1 to k (k: the first one not reached).
+    const std::size_t k = waypoints.size() - move.remaining();
+    if (move.remaining() > 0 && k > 0 && high[k - 1] && high[k])
       f.min_clearance_mm = std::min(f.min_clearance_mm, transit_height_mm(p, opt.transit));
-    const hal::Twist v = robot.velocity();
-    still = buffer.empty() && cmd.standstill() && v.linear_mm_s.norm() < 1e-3 && v.angular_rad_s.norm() < 1e-5
-                ? still + 1
-                : 0;
-    if (still >= 5) {
-      // At rest: in position, or (the robot's lag carried it past, or the rotation was cut
-      // short) the last waypoint once more from here, a bounded number of times.
-      const Transform m = robot.true_pose_now();
-      const bool in_position = (m.translation() - goal.translation()).norm() < kInPositionMm &&
-                               rotation_angle_between(m.linear(), goal.linear()) < kInPositionRad;
-      if (in_position || reseats >= kMaxReseats) break;
-      ++reseats;
-      still = 0;
-      law = VelocityLaw(settle_cfg);
-      PathPoint pp;
-      pp.s_mm = s;
-      pp.path = goal;
-      pp.target = goal;
-      buffer.push(pp);
-    }
   }
   const Transform end = robot.true_pose_now();
   f.time_s = t;
-  f.final_error_mm = (end.translation() - goal.translation()).norm();
-  f.final_error_deg = rotation_angle_between(end.linear(), goal.linear()) / kDegToRad;
-  f.reached = still >= 5 && f.final_error_mm < kInPositionMm && f.final_error_deg * kDegToRad < kInPositionRad;
+  f.settles = move.settles();
+  f.final_error_mm = (end.translation() - waypoints.back().translation()).norm();
+  f.final_error_deg = rotation_angle_between(end.linear(), waypoints.back().linear()) * 180.0 / 3.141592653589793;
+  f.reached = st == MoveStatus::arrived;
   if (!std::isfinite(f.min_clearance_mm)) f.min_clearance_mm = -1;  // no crossing at the clearance height
   return f;
 }

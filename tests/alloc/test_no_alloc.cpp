@@ -2,6 +2,7 @@
 // allocations while a scope is armed (alloc_counter.hpp; under ASan/TSan these tests skip,
 // they run in the normal build).
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/waypoint_move.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/runtime/supervisor.hpp"
@@ -9,6 +10,8 @@
 #include "test_support.hpp"
 
 #include <gtest/gtest.h>
+
+#include <array>
 
 #include "alloc_counter.hpp"
 
@@ -107,4 +110,34 @@ TEST(NoAlloc, SupervisorStepInSteadyStateAndAtAFault) {
   }
   EXPECT_EQ(allocs, 0) << "heap allocations in supervisor cycles";
   EXPECT_EQ(faults, 1);
+}
+
+// The move between welds (WaypointMove): start() and every step() of a whole flight, with
+// the settling at the end, allocate nothing (the buffer and both laws are built up front).
+TEST(NoAlloc, WaypointMoveStartAndSteps) {
+  if (!SEAMTRACK_ALLOC_COUNTING) GTEST_SKIP() << "allocation counting is off under sanitizers";
+  VelocityLawConfig law;
+  WaypointMove m(law, WaypointMoveConfig{}, 8);
+  const std::array<Transform, 3> wps = {make_transform(Mat3::Identity(), Vec3(0, 0, 40)),
+                                        make_transform(rot_z(1.0), Vec3(150, 80, 40)),
+                                        make_transform(rot_z(1.0), Vec3(150, 80, 10))};
+  long allocs = 0;
+  MoveStatus st = MoveStatus::idle;
+  {
+    Armed armed;
+    Transform tool = Transform::Identity();
+    Twist prev;  // a robot one cycle late: the command of the previous cycle is integrated
+    m.start(wps);
+    const double dt = 1.0 / law.control_rate_hz;
+    for (int k = 1; k < 20000 && (st = m.status()) != MoveStatus::arrived && st != MoveStatus::failed; ++k) {
+      const double t = k * dt;
+      tool.translation() += prev.linear_mm_s * dt;
+      const Vec3 w = prev.angular_rad_s * dt;
+      if (w.norm() > 0) tool.linear() = (Eigen::AngleAxisd(w.norm(), w.normalized()) * tool.linear()).eval();
+      m.step(tool, t, t, prev);
+    }
+    allocs = armed.count();
+  }
+  EXPECT_EQ(allocs, 0) << "heap allocations in a waypoint move";
+  EXPECT_EQ(m.status(), MoveStatus::arrived);
 }

@@ -49,9 +49,10 @@ struct SimJobWeld {
 
 /// The transit flown: the velocity law through the waypoints against a simulated robot.
 struct TransitFlight {
-  bool reached = false;         // at rest at the last waypoint, within 0.2 mm and 0.2 deg (the
-                                // last waypoint is flown again, up to 5 times, when the robot's
-                                // lag left it short or past)
+  bool reached = false;         // WaypointMove arrived: at rest within 0.2 mm and 0.2 deg of
+                                // the last waypoint (flown again at 2 mm/s, up to 5 times,
+                                // when the robot's lag left it short or past)
+  int settles = 0;              // how many times the last waypoint was flown again
   double time_s = 0;            // simulated
   double path_mm = 0;           // length of the true tool path
   double min_clearance_mm = 0;  // lowest height of the tool point above the workpiece's top
@@ -107,9 +108,9 @@ Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const V
 /// calibration's laser plane and tool_T_camera. nullopt when it does not.
 std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm = 0);
 
-/// Flies `waypoints` from `from` with the cell's velocity law (its limits, speed
-/// options.transit_speed_mm_s) against a simulated robot (the cell's robot model), at the
-/// control rate, bounded in simulated time. The clearance is measured with options.transit.
+/// Flies `waypoints` from `from` with a WaypointMove on the cell's velocity law (its limits,
+/// speed options.transit_speed_mm_s) against a simulated robot (the cell's robot model), at
+/// the control rate, bounded in simulated time. The clearance is measured with options.transit.
 TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from, const std::vector<Transform>& waypoints,
                           const SimJobOptions& options);
 

@@ -1,0 +1,129 @@
+#include "seamtrack/core/waypoint_move.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace seamtrack {
+namespace {
+
+VelocityLawConfig with_speed(VelocityLawConfig c, double speed_mm_s) {
+  c.travel_speed_mm_s = std::min(speed_mm_s, c.max_speed_mm_s);
+  c.max_path_age_s = 0;  // every waypoint is there from the start: no path stream to go stale
+  return c;
+}
+
+bool finite_pose(const Transform& t) { return t.matrix().allFinite(); }
+
+}  // namespace
+
+const char* to_string(MoveStatus s) {
+  switch (s) {
+    case MoveStatus::idle: return "idle";
+    case MoveStatus::moving: return "moving";
+    case MoveStatus::settling: return "settling";
+    case MoveStatus::arrived: return "arrived";
+    case MoveStatus::failed: return "failed";
+  }
+  return "?";
+}
+
+WaypointMove::WaypointMove(const VelocityLawConfig& law, const WaypointMoveConfig& cfg, std::size_t capacity)
+    : cfg_(cfg),
+      cruise_(with_speed(law, cfg.speed_mm_s)),
+      settle_(with_speed(law, cfg.settle_speed_mm_s)),
+      buffer_(capacity) {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(cfg.speed_mm_s) || !positive(cfg.settle_speed_mm_s) || !positive(cfg.in_position_mm) ||
+      !positive(cfg.in_position_rad) || !positive(cfg.rest_motion_mm))
+    throw std::invalid_argument("waypoint move: speeds, in-position tolerances and rest_motion_mm must be > 0");
+  if (cfg.max_settles < 0 || cfg.rest_cycles < 1)
+    throw std::invalid_argument("waypoint move: max_settles must be >= 0 and rest_cycles >= 1");
+  if (cfg.in_position_mm <= law.reach_tolerance_mm)
+    throw std::invalid_argument("waypoint move: in_position_mm (" + std::to_string(cfg.in_position_mm) +
+                                ") must exceed the law's reach_tolerance_mm (" + std::to_string(law.reach_tolerance_mm) +
+                                ")");
+}
+
+bool WaypointMove::start(std::span<const Transform> waypoints) noexcept {
+  buffer_.clear();
+  settles_ = 0;
+  rest_ = 0;
+  have_last_ = false;
+  if (waypoints.empty() || waypoints.size() > buffer_.capacity()) {
+    status_ = MoveStatus::failed;
+    fail_reason_ = MotionStatus::invalid_input;
+    return false;
+  }
+  double s = 0;
+  for (std::size_t i = 0; i < waypoints.size(); ++i) {
+    if (!finite_pose(waypoints[i])) {
+      buffer_.clear();
+      status_ = MoveStatus::failed;
+      fail_reason_ = MotionStatus::invalid_input;
+      return false;
+    }
+    if (i > 0) s += (waypoints[i].translation() - waypoints[i - 1].translation()).norm();
+    PathPoint p;
+    p.s_mm = s;
+    p.path = waypoints[i];
+    p.target = waypoints[i];
+    buffer_.push(p);
+  }
+  goal_ = waypoints.back();
+  goal_s_ = s;
+  cruise_.reset();
+  settle_.reset();
+  law_ = &cruise_;
+  status_ = MoveStatus::moving;
+  return true;
+}
+
+void WaypointMove::push_goal() noexcept {
+  buffer_.clear();
+  PathPoint p;
+  p.s_mm = goal_s_;
+  p.path = goal_;
+  p.target = goal_;
+  buffer_.push(p);
+}
+
+MoveStatus WaypointMove::step(const Transform& tool, double tool_t_s, double now_s, Twist& out) noexcept {
+  out = Twist{};
+  if (status_ != MoveStatus::moving && status_ != MoveStatus::settling) return status_;
+  const MotionCommand c = law_->step(tool, tool_t_s, now_s, buffer_);
+  if (c.status == MotionStatus::invalid_input) {
+    status_ = MoveStatus::failed;
+    fail_reason_ = c.status;
+    return status_;
+  }
+  out = c.twist;
+  const Vec3 p = tool.translation();
+  const bool still = have_last_ && (p - last_p_).norm() < cfg_.rest_motion_mm;
+  last_p_ = p;
+  have_last_ = true;
+  rest_ = buffer_.empty() && c.standstill() && still ? rest_ + 1 : 0;
+  if (rest_ < cfg_.rest_cycles) return status_;
+
+  // At rest after the last waypoint: in position, or fly it again slowly.
+  const bool in_position = (p - goal_.translation()).norm() <= cfg_.in_position_mm &&
+                           rotation_angle_between(tool.linear(), goal_.linear()) <= cfg_.in_position_rad;
+  if (in_position) {
+    status_ = MoveStatus::arrived;
+    return status_;
+  }
+  if (settles_ >= cfg_.max_settles) {
+    status_ = MoveStatus::failed;
+    fail_reason_ = MotionStatus::buffer_dry;
+    return status_;
+  }
+  ++settles_;
+  rest_ = 0;
+  settle_.reset();
+  law_ = &settle_;
+  push_goal();
+  status_ = MoveStatus::settling;
+  return status_;
+}
+
+}  // namespace seamtrack
