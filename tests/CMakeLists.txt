@@ -85,8 +85,10 @@ endif()
 
 # Allocation tests: their own executable, because they replace the global operator new to
 # count heap allocations on the real-time paths (which must make none in steady state).
+# Not in the sanitizers' builds: their runtimes replace operator new, and every test there
+# would skip.
 file(GLOB SEAMTRACK_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp)
-if(SEAMTRACK_ALLOC_TEST_SOURCES)
+if(SEAMTRACK_ALLOC_TEST_SOURCES AND NOT SEAMTRACK_SANITIZE)
   add_executable(seamtrack_alloc_tests ${SEAMTRACK_ALLOC_TEST_SOURCES})
   target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
                         seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
