@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <optional>
 
 namespace seamtrack::sim {
 
@@ -132,13 +134,14 @@ class SimCamera final : public hal::Camera {
   const char* error_ = "";
 };
 
-std::unique_ptr<SimCell> SimCell::create(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock,
-                                         std::string& error) {
-  const WorkpieceSpec& w = sc.workpiece;
+namespace {
+
+/// One workpiece of a scenario; `what` names it in the error.
+std::optional<Workpiece> build_workpiece(const WorkpieceSpec& w, const std::string& what, std::string& error) {
   SeamCurveResult curve = SeamCurve::create(w.seam_points_mm);
   if (!curve.ok()) {
-    error = "workpiece.seam.points_mm: " + curve.error;
-    return nullptr;
+    error = what + ".seam.points_mm: " + curve.error;
+    return std::nullopt;
   }
   JointSpec js;
   js.type = w.joint;
@@ -148,18 +151,35 @@ std::unique_ptr<SimCell> SimCell::create(const config::CellConfig& cell, const S
   js.plate_half_width_mm = w.plate_width_mm;
   WorkpieceResult wp = Workpiece::create(std::move(*curve.curve), js, w.up);
   if (!wp.ok()) {
-    error = "workpiece: " + wp.error;
-    return nullptr;
+    error = what + ": " + wp.error;
+    return std::nullopt;
   }
-  return std::unique_ptr<SimCell>(new SimCell(cell, sc, clock, std::move(*wp.workpiece)));
+  return std::move(*wp.workpiece);
 }
 
-SimCell::SimCell(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock, Workpiece wp)
+}  // namespace
+
+std::unique_ptr<SimCell> SimCell::create(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock,
+                                         std::string& error) {
+  std::optional<Workpiece> first = build_workpiece(sc.workpiece, "workpiece", error);
+  if (!first) return nullptr;
+  std::vector<Workpiece> others;
+  for (std::size_t k = 0; k < sc.more_workpieces.size(); ++k) {
+    std::optional<Workpiece> w = build_workpiece(sc.more_workpieces[k], "more_workpieces[" + std::to_string(k) + "]", error);
+    if (!w) return nullptr;
+    others.push_back(std::move(*w));
+  }
+  return std::unique_ptr<SimCell>(new SimCell(cell, sc, clock, std::move(*first), std::move(others)));
+}
+
+SimCell::SimCell(const config::CellConfig& cell, const Scenario& sc, hal::Clock& clock, Workpiece wp,
+                 std::vector<Workpiece> others)
     : cell_(cell),
       scenario_(sc),
       clock_(clock),
       faults_(sc.faults),
       workpiece_(std::move(wp)),
+      others_(std::move(others)),
       renderer_(cell.calibration.camera_model(), cell.camera.width_px, cell.camera.height_px,
                 imaging_params(cell, sc)),
       truth_(kTruthRing),
@@ -191,8 +211,28 @@ void SimCell::render_at(const Transform& base_T_tool, std::uint64_t frame_index,
                         FrameTruth& truth) {
   const Transform base_T_cam = base_T_tool * cell_.calibration.tool_T_camera;
   const LaserPlane plane = plane_in_base(cell_.calibration.laser_plane, base_T_cam);
-  workpiece_.intersect(plane, s_hint_mm, stripe_);
+  std::size_t k = 0;
+  if (!others_.empty()) {
+    // Where the laser plane cuts the tool's X axis (the tool point when it does not).
+    const Vec3 o = base_T_tool.translation(), u = base_T_tool.linear().col(0);
+    const double nu = plane.normal.dot(u);
+    const double t = std::abs(nu) > 1e-9 ? -plane.signed_distance_mm(o) / nu : 0.0;
+    const Vec3 laser = std::isfinite(t) ? Vec3(o + t * u) : o;
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < workpiece_count(); ++j) {
+      const SeamCurve& c = workpiece(j).curve();
+      const double d = (c.point(c.closest_arc_length(laser)) - laser).norm();
+      if (d < best) {
+        best = d;
+        k = j;
+      }
+    }
+    if (k != last_workpiece_) s_hint_mm = workpiece(k).curve().closest_arc_length(laser);
+    last_workpiece_ = k;
+  }
+  workpiece(k).intersect(plane, s_hint_mm, stripe_);
   renderer_.render(stripe_, base_T_cam, frame_index, out, truth, Vec3(base_T_tool.translation()));
+  truth.workpiece = static_cast<int>(k);
 }
 
 void SimCell::store_truth(const FrameTruth& t) {

@@ -244,6 +244,10 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     sc.seed = opt.seed + i;
     sc.duration_s = opt.weld_duration_s;
     sc.workpiece = weld.truth;
+    // The job's other welds are in the cell too: the camera sees whichever seam is nearest
+    // its laser line (a neighbour 10 mm away, on the stiffener's other side, included).
+    for (std::size_t j = 0; j < welds.size(); ++j)
+      if (j != i) sc.more_workpieces.push_back(welds[j].truth);
     sc.imaging = opt.imaging;
     hal::ManualClock clock{0};
     std::string err;

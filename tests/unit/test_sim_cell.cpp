@@ -199,3 +199,38 @@ TEST(SimCell, CameraRidesOnTheRobot) {
   EXPECT_GT(moved_mm, 5);
   EXPECT_GT(std::abs(t1.seam_px.x() - t0.seam_px.x()), moved_mm * 8) << "seam did not move in the image";
 }
+
+// A multi-weld workpiece: three fillet seams in one cell (a panel's welds). The camera shows
+// the seam nearest its laser line, and the truth says which; the torch starts on the first.
+TEST(SimCell, SeveralWorkpiecesTheCameraSeesTheNearestSeam) {
+  Scenario sc = straight(config::JointType::fillet);
+  WorkpieceSpec second = sc.workpiece;
+  second.seam_points_mm = {Vec3(600, -120, 200), Vec3(600, 130, 200)};  // 200 mm away, parallel
+  WorkpieceSpec third = sc.workpiece;
+  third.seam_points_mm = {Vec3(450, 300, 200), Vec3(700, 300, 200)};    // across the others
+  sc.more_workpieces = {second, third};
+  Rig rig(sc);
+  ASSERT_TRUE(rig.cell);
+  ASSERT_EQ(rig.cell->workpiece_count(), 3u);
+  EXPECT_LT((rig.cell->start_pose().translation() - rig.cell->workpiece().curve().point(0)).norm(), 20.0);
+  const SensorModel sensor = rig.cfg.calibration.sensor_model();
+  // Visit them out of order, each with a stale hint from the one before.
+  for (std::size_t k : {1u, 0u, 2u, 1u}) {
+    const Workpiece& wp = rig.cell->workpiece(k);
+    const Transform pose = wp.tool_pose_on_seam(60);
+    FrameTruth t;
+    rig.cell->render_at(pose, 0, 5.0, rig.img, t);
+    EXPECT_EQ(t.workpiece, static_cast<int>(k));
+    ASSERT_TRUE(t.visible) << k;
+    EXPECT_NEAR(t.s_mm, 110, 1e-3) << k;  // the laser line 50 mm ahead, on this seam
+    const Triangulated back = sensor.pixel_to_base(t.seam_px, pose);
+    ASSERT_TRUE(back.ok());
+    EXPECT_LT((back.p - wp.curve().point(110)).norm(), 1e-3) << k;
+  }
+  // A bad extra workpiece is named.
+  sc.more_workpieces[1].seam_points_mm = {Vec3(450, 300, 200)};
+  hal::ManualClock clock{0};
+  std::string err;
+  EXPECT_EQ(SimCell::create(rig.cfg, sc, clock, err), nullptr);
+  EXPECT_NE(err.find("more_workpieces[1].seam.points_mm"), std::string::npos) << err;
+}

@@ -13,7 +13,9 @@
 //   4. the transit to the next weld's scan pose, arc off: transit_waypoints flown by the
 //      velocity law against a simulated robot (fly_transit), the clearance above the
 //      workpiece's top plane measured on the flown path.
-// Each weld's workpiece is its own simulated cell (the camera sees one joint at a time).
+// Each weld is tracked in a simulated cell of its own whose first workpiece is that weld and
+// whose more_workpieces are the job's other welds: the camera sees one joint at a time, the
+// one nearest its laser line.
 // The search is kinematic (the tool is put at each pose, step and shoot); the transit is
 // flown in closed loop (simulated robot, velocity law); tracking runs the pipeline's threads
 // in lockstep against the simulated robot. Not a real-time path.

@@ -87,6 +87,8 @@ struct AppliedEffects {
 /// distortion) of the 3D truth, also where the stripe is hidden or the frame corrupt.
 struct FrameTruth {
   std::uint64_t frame_index = 0;
+  /// Which of the cell's workpieces the frame shows (0: Scenario::workpiece, k: more_workpieces[k - 1]).
+  int workpiece = 0;
   /// The laser plane crosses the seam within [0, length] and seam_px lies in the image.
   bool visible = false;
   StripeStatus stripe_status = StripeStatus::no_intersection;

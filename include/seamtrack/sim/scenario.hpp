@@ -48,6 +48,10 @@ struct Scenario {
   std::uint64_t seed = 1;
   double duration_s = 20;  // simulated time limit
   WorkpieceSpec workpiece;
+  /// More seams in the same cell (a multi-weld workpiece: a stiffened panel's fillet welds).
+  /// The camera sees the one whose seam is nearest the laser line; the torch starts on
+  /// `workpiece`. Set in code (the job simulation, tests); not read from scenario files yet.
+  std::vector<WorkpieceSpec> more_workpieces;
   ImagingSpec imaging;
   StartSpec robot;
   std::vector<Fault> faults;

@@ -34,6 +34,9 @@ class SimCell {
   SimRobot& robot() { return *robot_; }
   SimWelder& welder() { return *welder_; }
   const Workpiece& workpiece() const { return workpiece_; }
+  /// Every workpiece: 0 is workpiece(), k the scenario's more_workpieces[k - 1].
+  std::size_t workpiece_count() const { return 1 + others_.size(); }
+  const Workpiece& workpiece(std::size_t k) const { return k == 0 ? workpiece_ : others_[k - 1]; }
   const Scenario& scenario() const { return scenario_; }
   const config::CellConfig& cell() const { return cell_; }
   const FaultSchedule& faults() const { return faults_; }
@@ -46,6 +49,9 @@ class SimCell {
 
   /// Renders the full sensor frame seen with the tool at base_T_tool. `out` must be the
   /// sensor size. `s_hint` is where to look for the laser plane's crossing of the seam.
+  /// With several workpieces, the one whose seam is nearest the point where the laser plane
+  /// cuts the tool's X axis is rendered (truth.workpiece); when that changes from the last
+  /// frame, s_hint is replaced by that point's arc length on the new seam.
   void render_at(const Transform& base_T_tool, std::uint64_t frame_index, double s_hint_mm,
                  hal::Image8& out, FrameTruth& truth);
 
@@ -56,7 +62,8 @@ class SimCell {
 
  private:
   friend class SimCamera;
-  SimCell(const config::CellConfig& cell, const Scenario& scenario, hal::Clock& clock, Workpiece wp);
+  SimCell(const config::CellConfig& cell, const Scenario& scenario, hal::Clock& clock, Workpiece wp,
+          std::vector<Workpiece> others);
   void store_truth(const FrameTruth& t);
 
   config::CellConfig cell_;
@@ -64,6 +71,8 @@ class SimCell {
   hal::Clock& clock_;
   FaultSchedule faults_;
   Workpiece workpiece_;
+  std::vector<Workpiece> others_;
+  std::size_t last_workpiece_ = 0;  // rendered by the last render_at
   StripeRenderer renderer_;
   Stripe stripe_;  // scratch for render_at
   std::unique_ptr<SimRobot> robot_;
