@@ -67,37 +67,47 @@ config::Schema build_schema() {
       .def("1");
   t.number("duration_s", "s", 0.1, 86400, "Simulated time limit of the run.").def("20");
 
-  // ---- workpiece ----
+  // ---- workpiece (and each of more_workpieces) ----
+  const auto workpiece_keys = [&t](const std::string& pre) {
+    t.choice(pre + "joint", config::names_of(config::all_joint_types),
+             "Joint geometry of the two plates.")
+        .required()
+        .noun("joint type");
+    t.number(pre + "groove_angle_deg", "deg", 20, 170,
+             "v_groove: included angle of the V; fillet: angle between the two plates. Not for "
+             "lap and butt.")
+        .def_note("60 (v_groove), 90 (fillet)")
+        .range_note("20 … 150 (v_groove), 30 … 170 (fillet)");
+    t.number(pre + "root_gap_mm", "mm", 0, 10,
+             "Gap between the plates at the root; v_groove and butt only (butt: less than 10).")
+        .def_note("0 (v_groove), 1 (butt)");
+    t.number(pre + "thickness_mm", "mm", 0.5, 50,
+             "Plate thickness (v_groove, butt) or the top sheet's (lap); not for fillet.")
+        .def("5");
+    t.number(pre + "plate_width_mm", "mm", 5, 200,
+             "Width of each plate either side of the seam; wider than the groove's top half-width "
+             "(v_groove), more than 5 (the feature points' distance) otherwise.")
+        .def("40");
+    t.vec3(pre + "up", "",
+           "Base-frame direction out of the material toward the torch; non-zero, not along the "
+           "seam (any length).")
+        .def("[0, 0, 1]");
+    t.map(pre + "seam", "The seam: a cubic spline through the given points.").required();
+    t.vec3(pre + "seam.points_mm", "mm", -10000, 10000,
+           "Base-frame points [x, y, z] the seam passes through, in order; at least 2, "
+           "consecutive points at least 0.001 mm apart.")
+        .sequence(2)
+        .required();
+  };
   t.map("workpiece", "The parts to be welded: the joint and the seam it runs along.").required();
-  t.choice("workpiece.joint", config::names_of(config::all_joint_types),
-           "Joint geometry of the two plates.")
-      .required()
-      .noun("joint type");
-  t.number("workpiece.groove_angle_deg", "deg", 20, 170,
-           "v_groove: included angle of the V; fillet: angle between the two plates. Not for "
-           "lap and butt.")
-      .def_note("60 (v_groove), 90 (fillet)")
-      .range_note("20 … 150 (v_groove), 30 … 170 (fillet)");
-  t.number("workpiece.root_gap_mm", "mm", 0, 10,
-           "Gap between the plates at the root; v_groove and butt only (butt: less than 10).")
-      .def_note("0 (v_groove), 1 (butt)");
-  t.number("workpiece.thickness_mm", "mm", 0.5, 50,
-           "Plate thickness (v_groove, butt) or the top sheet's (lap); not for fillet.")
-      .def("5");
-  t.number("workpiece.plate_width_mm", "mm", 5, 200,
-           "Width of each plate either side of the seam; wider than the groove's top half-width "
-           "(v_groove), more than 5 (the feature points' distance) otherwise.")
-      .def("40");
-  t.vec3("workpiece.up", "",
-         "Base-frame direction out of the material toward the torch; non-zero, not along the "
-         "seam (any length).")
-      .def("[0, 0, 1]");
-  t.map("workpiece.seam", "The seam: a cubic spline through the given points.").required();
-  t.vec3("workpiece.seam.points_mm", "mm", -10000, 10000,
-         "Base-frame points [x, y, z] the seam passes through, in order; at least 2, "
-         "consecutive points at least 0.001 mm apart.")
-      .sequence(2)
-      .required();
+  workpiece_keys("workpiece.");
+  t.map("more_workpieces",
+        "More seams in the same cell (a multi-weld workpiece, e.g. a stiffened panel's fillet welds), each "
+        "with the keys of workpiece and the cell's joint type. The camera sees the seam nearest its laser "
+        "line; the torch starts on workpiece.")
+      .sequence()
+      .def_note("none");
+  workpiece_keys("more_workpieces[].");
 
   // ---- imaging ----
   t.map("imaging", "How the camera's images are disturbed.").def_note("defaults");
@@ -168,6 +178,19 @@ class Loader {
     if (auto w = root.mapping("workpiece")) {
       seam_length = read_workpiece(*w, s.workpiece);
       w->finish();
+    }
+    for (MapReader& m : root.mappings("more_workpieces")) {
+      WorkpieceSpec w;
+      if (read_workpiece(m, w)) {
+        if (seam_length && w.joint != s.workpiece.joint) {
+          m.error("joint", config::quote(config::to_string(w.joint)) + " is not the joint of workpiece (expected " +
+                               config::quote(config::to_string(s.workpiece.joint)) +
+                               ": the cell's extractor is set for one joint type)");
+        } else {
+          s.more_workpieces.push_back(std::move(w));
+        }
+      }
+      m.finish();
     }
     if (auto im = root.mapping("imaging")) {
       read_imaging(*im, s.imaging);

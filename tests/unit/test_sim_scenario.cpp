@@ -542,6 +542,23 @@ TEST(SimScenario, ThreadStallNamesItsThread) {
                "thread_stall)");
 }
 
+TEST(SimScenario, MoreWorkpiecesLoadWithTheirOwnErrorsAndTheSameJoint) {
+  const auto ex = sim::load_scenario(std::string(SEAMTRACK_SOURCE_DIR) + "/config/scenarios/fillet-two-seams.yaml");
+  ASSERT_TRUE(ex.ok()) << (ex.errors.empty() ? "" : ex.errors[0].to_string());
+  ASSERT_EQ(ex.scenario->more_workpieces.size(), 1u);
+  EXPECT_EQ(ex.scenario->more_workpieces[0].joint, config::JointType::fillet);
+  EXPECT_LT((ex.scenario->more_workpieces[0].seam_points_mm[1] - Vec3(390, 100, 200)).norm(), 1e-12);
+  const std::string base =
+      "workpiece:\n  joint: fillet\n  seam:\n    points_mm: [[380, -100, 200], [380, 100, 200]]\n"
+      "more_workpieces:\n  - joint: fillet\n    seam:\n      points_mm: [[390, -100, 200], [390, 100, 200]]\n";
+  ASSERT_TRUE(sim::parse_scenario(base, "s.yaml").ok());
+  expect_error(replaced(base, "  - joint: fillet", "  - joint: lap"),
+               "s.yaml:6: more_workpieces[0].joint: 'lap' is not the joint of workpiece (expected 'fillet': the "
+               "cell's extractor is set for one joint type)");
+  expect_single_error(replaced(base, "[[390, -100, 200], [390, 100, 200]]", "[[390, -100, 200]]"),
+                      "s.yaml:8: more_workpieces[0].seam.points_mm:", "at least 2");
+}
+
 /// The scenario key tables live in docs/simulator.md.
 std::string scenario_docs(std::string& which) {
   for (const char* name : {"docs/simulator.md"}) {
@@ -605,6 +622,10 @@ TEST(SimScenarioDocs, EveryDocumentedKeyIsAccepted) {
       {"workpiece.groove_angle_deg", "60"},
       {"workpiece.root_gap_mm", "0.5"},
       {"workpiece.seam.points_mm", "[[400, -100, 200], [450, 0, 210]]"},
+      {"more_workpieces[].joint", "v_groove"},
+      {"more_workpieces[].groove_angle_deg", "60"},
+      {"more_workpieces[].root_gap_mm", "0.5"},
+      {"more_workpieces[].seam.points_mm", "[[400, 100, 200], [450, 200, 210]]"},
       {"faults[].at_s", "1"},
       {"faults[].type", "robot_deviation"},
       {"faults[].mm", "2"},
@@ -616,12 +637,20 @@ TEST(SimScenarioDocs, EveryDocumentedKeyIsAccepted) {
     // SimScenario.ThreadStallNamesItsThread.
     if (k.path == "faults[].thread") continue;
     std::string path = k.path;
-    const bool element = path.rfind("faults[].", 0) == 0;
-    if (element) path = path.substr(9);
+    // A list element's keys: the first one opens the element ("  - "), nested ones indent.
+    std::string list_first;
+    for (const auto& [list, first] : {std::pair<std::string, std::string>{"faults[].", "at_s"},
+                                      std::pair<std::string, std::string>{"more_workpieces[].", "joint"}})
+      if (path.rfind(list, 0) == 0) {
+        path = path.substr(list.size());
+        list_first = first;
+      }
+    const bool element = !list_first.empty();
     const auto depth = static_cast<std::size_t>(std::count(path.begin(), path.end(), '.'));
     const auto dot = path.rfind('.');
     const std::string leaf = dot == std::string::npos ? path : path.substr(dot + 1);
-    const std::string indent = element ? (leaf == "at_s" ? "  - " : "    ") : std::string(2 * depth, ' ');
+    const std::string indent = element ? (path == list_first ? "  - " : "    ") + std::string(2 * depth, ' ')
+                                       : std::string(2 * depth, ' ');
     text += indent + leaf + ":";
     if (k.type != config::KeyType::mapping) {
       const auto it = samples.find(k.path);

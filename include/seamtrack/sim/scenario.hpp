@@ -50,7 +50,7 @@ struct Scenario {
   WorkpieceSpec workpiece;
   /// More seams in the same cell (a multi-weld workpiece: a stiffened panel's fillet welds).
   /// The camera sees the one whose seam is nearest the laser line; the torch starts on
-  /// `workpiece`. Set in code (the job simulation, tests); not read from scenario files yet.
+  /// `workpiece`. Scenario key more_workpieces (each with workpiece's keys and joint).
   std::vector<WorkpieceSpec> more_workpieces;
   ImagingSpec imaging;
   StartSpec robot;
