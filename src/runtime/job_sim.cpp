@@ -4,6 +4,7 @@
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/runtime/pose_history.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "seamtrack/sim/sim_robot.hpp"
 
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <span>
 
 namespace seamtrack::runtime {
 
@@ -120,6 +122,117 @@ std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& 
   const double det = n * sxx - sx * sx;
   if (n < 3 || std::abs(det) < 1e-9) return std::nullopt;
   return Vec3((sxx * sy - sx * sxy) / det);  // the intercept a: p at s_star
+}
+
+/// Step 2, in closed loop: the robot (the cell's model, from the scan pose) moves along
+/// +-Gamma at search_speed_mm_s under a WaypointMove toward the end of the scan range; the
+/// camera takes frames at its rate, each rendered at the robot's true pose at its time and
+/// placed with the MEASURED pose at that time (PoseHistory, as the extraction thread does);
+/// the search turns the robot round when it says so. Past the crossing the seam points of
+/// the frames 2-6 mm on are fitted against s (the seam line) and carried back to it.
+SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
+                                       const SimJobOptions& opt) {
+  SearchOutcome out;
+  const Vec3 gamma = weld.scan_direction.normalized();
+  const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm, standoff_mm(cell, weld));
+  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
+  const int w = cell.camera.width_px, h = cell.camera.height_px;
+  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
+                        cell.calibration.sensor_model());
+  hal::Image8 img(w, h);
+  StartPointSearch search(opt.search);
+  const VelocityLawConfig law = PipelineConfig::from_cell(cell).law;
+  WaypointMoveConfig mc;
+  mc.speed_mm_s = opt.search_speed_mm_s;
+  WaypointMove move(law, mc, 1);
+  hal::ManualClock clock{0};
+  const sim::FaultSchedule no_faults;
+  sim::SimRobot robot(sim::SimRobotParams::from_config(cell.robot, opt.seed), clock, no_faults, origin);
+  if (!robot.connect()) return out;
+  PoseHistory poses(64);
+  const double dt = 1.0 / law.control_rate_hz, frame_dt = 1.0 / cell.camera.frame_rate_hz;
+  const double range = opt.search.max_travel_mm + 8.0;  // the scan's ends; past the crossing for the fit
+  auto head_to = [&](double s_end) {
+    Transform end = origin;
+    end.translation() += s_end * gamma;
+    move.start(std::span<const Transform>(&end, 1));
+  };
+  int dir = search.direction();
+  head_to(dir * range);
+  // The seam line past the crossing: p(s) = a + b (s - s_star), least squares.
+  double n = 0, sx = 0, sxx = 0, s_star = 0;
+  Vec3 sy = Vec3::Zero(), sxy = Vec3::Zero();
+  bool found = false;
+  const double limit_s = 4 * (2 * range) / std::min(opt.search_speed_mm_s, law.max_speed_mm_s) + 10;
+  std::uint64_t frame_index = 0;
+  double next_frame = frame_dt;
+  for (double t = dt; t < limit_s; t += dt) {
+    clock.advance_to(t);
+    hal::RobotState rs;
+    if (robot.latest_state(rs)) {
+      poses.push({rs.t_s, rs.base_T_tool});
+      Twist cmd;
+      move.step(rs.base_T_tool, rs.t_s, t, cmd);
+      hal::Twist tw;
+      tw.linear_mm_s = cmd.linear_mm_s;
+      tw.angular_rad_s = cmd.angular_rad_s;
+      robot.send_twist(tw, t);
+    }
+    if (t + 1e-12 < next_frame) continue;
+    // A frame now (the first control cycle at or after its time): exposed at the true pose,
+    // placed with the measured pose interpolated to its time stamp.
+    next_frame += frame_dt;
+    const std::optional<Transform> measured = poses.pose_at(t, 0.03);
+    if (!measured) continue;
+    const Transform truth_pose = robot.true_pose_now();
+    sim::FrameTruth truth;
+    simcell.render_at(truth_pose, frame_index++,
+                      simcell.workpiece().curve().closest_arc_length(truth_pose * laser_in_tool), img, truth);
+    ++out.frames;
+    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const double s = (measured->translation() - origin.translation()).dot(gamma);
+    if (!found) {
+      search.update(s, true, static_cast<double>(r.features.total_length_px));
+      if (search.status() == StartSearchStatus::found) {
+        found = true;
+        s_star = search.start_s_mm();
+        head_to(s_star + 6.5);  // on past the crossing for the seam line, then stop
+      } else if (search.direction() == 0) {
+        out.status = search.status();
+        return out;
+      } else if (search.direction() != dir) {
+        dir = search.direction();
+        head_to(dir * range);
+      }
+      continue;
+    }
+    const double x = s - s_star;
+    if (x >= 2.0 && x <= 6.0 && r.valid && r.has_3d) {
+      const Vec3 p = *measured * (cell.calibration.tool_T_camera * r.seam_cam_mm);
+      n += 1;
+      sx += x;
+      sxx += x * x;
+      sy += p;
+      sxy += x * p;
+    }
+    if (x > 6.0 || move.status() == MoveStatus::arrived) break;
+  }
+  if (!found) {
+    out.status = search.status() == StartSearchStatus::found ? StartSearchStatus::not_found : search.status();
+    if (out.status == StartSearchStatus::forward || out.status == StartSearchStatus::backward)
+      out.status = StartSearchStatus::not_found;  // the time bound ran out
+    return out;
+  }
+  out.status = StartSearchStatus::found;
+  const double det = n * sxx - sx * sx;
+  if (n >= 3 && std::abs(det) > 1e-9) {
+    out.start_mm = (sxx * sy - sx * sxy) / det;
+  } else {
+    Transform pose = origin;
+    pose.translation() += s_star * gamma;
+    out.start_mm = pose * laser_in_tool;
+  }
+  return out;
 }
 
 /// Step 2: a coarse scan at search_step_mm finds the crossing within a step; a fine scan at a
@@ -259,7 +372,8 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     const Vec3 x0_true = simcell->workpiece().curve().point(0);
     wr.planned_start_error_mm = (weld.planned_start_mm - x0_true).norm();
 
-    const SearchOutcome found = search_start(cell, *simcell, weld, opt);
+    const SearchOutcome found = opt.closed_loop_search ? search_start_closed_loop(cell, *simcell, weld, opt)
+                                                       : search_start(cell, *simcell, weld, opt);
     wr.search = found.status;
     wr.search_frames = found.frames;
     if (found.status != StartSearchStatus::found) {

@@ -75,6 +75,7 @@ TEST(JobSim, ThreeFilletWeldsFromAnInexactLocalisation) {
   };
   SimJobOptions opt;
   opt.imaging.pixel_noise = 2;
+  opt.closed_loop_search = false;  // step and shoot (TheSearchInClosedLoopFindsTheStarts: the default)
   opt.transit.plane_point_mm = Vec3(0, 0, 200);  // the plate's top
   SimJobReport rep;
   std::string err;
@@ -143,21 +144,49 @@ TEST(JobSim, ThePostureChangesAtXm) {
   EXPECT_TRUE(rep.completed);
 }
 
+// The search as the daemon would run it: the robot moving along Gamma at 3 mm/s, frames at
+// the camera's rate placed with the measured pose at their time.
+TEST(JobSim, TheSearchInClosedLoopFindsTheStarts) {
+  const config::CellConfig cell = test::sim_cell();
+  std::vector<SimJobWeld> job = {
+      planned("ahead", fillet({Vec3(400, -60, 200), Vec3(400, 60, 200)}), Vec3(0, -6, 0.5), 1.0),
+      planned("behind", fillet({Vec3(460, 80, 200), Vec3(560, 80, 200)}), Vec3(4, 1.5, -0.5), -3.0),
+  };
+  SimJobOptions opt;  // closed_loop_search by default
+  opt.imaging.pixel_noise = 2;
+  SimJobReport rep;
+  std::string err;
+  ASSERT_TRUE(run_job_sim(cell, job, opt, rep, err)) << err;
+  ASSERT_EQ(rep.welds.size(), 2u);
+  for (const SimWeldReport& w : rep.welds) {
+    std::printf("[ job ] closed loop %s: search %s in %d frames, planned %.2f mm off, found %.3f mm off; %s\n",
+                w.name.c_str(), to_string(w.search), w.search_frames, w.planned_start_error_mm, w.start_error_mm,
+                w.tracking.state.c_str());
+    EXPECT_EQ(w.search, StartSearchStatus::found) << w.name;
+    EXPECT_LT(w.start_error_mm, 0.2) << w.name;
+    EXPECT_EQ(w.tracking.state, "FINISHED") << w.name;
+  }
+  EXPECT_TRUE(rep.completed);
+}
+
 TEST(JobSim, AStartTooFarOffIsNotFoundAndTheJobStops) {
   const config::CellConfig cell = test::sim_cell();
   std::vector<SimJobWeld> job = {
       planned("far", fillet({Vec3(400, -60, 200), Vec3(400, 60, 200)}), Vec3(0, -70, 0), 0),
       planned("never", fillet({Vec3(460, 80, 200), Vec3(560, 80, 200)}), Vec3::Zero(), 0),
   };
-  SimJobOptions opt;
-  opt.search.max_travel_mm = 20;
-  SimJobReport rep;
-  std::string err;
-  ASSERT_TRUE(run_job_sim(cell, job, opt, rep, err)) << err;
-  ASSERT_EQ(rep.welds.size(), 1u);
-  EXPECT_EQ(rep.welds[0].search, StartSearchStatus::not_found);
-  EXPECT_FALSE(rep.welds[0].tracked);
-  EXPECT_FALSE(rep.completed);
+  for (const bool closed_loop : {true, false}) {
+    SimJobOptions opt;
+    opt.search.max_travel_mm = 20;
+    opt.closed_loop_search = closed_loop;
+    SimJobReport rep;
+    std::string err;
+    ASSERT_TRUE(run_job_sim(cell, job, opt, rep, err)) << err;
+    ASSERT_EQ(rep.welds.size(), 1u);
+    EXPECT_EQ(rep.welds[0].search, StartSearchStatus::not_found) << closed_loop;
+    EXPECT_FALSE(rep.welds[0].tracked);
+    EXPECT_FALSE(rep.completed);
+  }
 }
 
 TEST(JobSim, ATransitIsFlownWithinTheLimitsAndBounded) {

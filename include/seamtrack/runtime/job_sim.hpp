@@ -71,7 +71,12 @@ struct SimJobOptions {
   /// whole stripe (740-810 px in config/sim-cell.yaml): the length passes it where the plane
   /// crosses the seam line, the stripe's middle.
   StartSearchConfig search{350, StartLength::longer, 40, 2, 10};
-  double search_step_mm = 0.5;       // tool travel per frame while scanning
+  double search_step_mm = 0.5;       // tool travel per frame while scanning (step and shoot)
+  /// The search in closed loop instead: the robot moving along Gamma at search_speed_mm_s
+  /// (WaypointMove, the cell's robot model), frames at the camera's rate placed with the
+  /// measured pose at their time (PoseHistory), as the daemon would run it.
+  bool closed_loop_search = true;
+  double search_speed_mm_s = 3;
   TransitConfig transit;             // up / plane_point_mm: the localised workpiece's top
   double transit_speed_mm_s = 60;    // the velocity law's speed between welds (<= the cell's limit)
   double posture_blend_mm = 10;      // the posture change's blend (PathBuilderConfig::change_blend_mm)
