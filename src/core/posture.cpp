@@ -209,6 +209,9 @@ PathBuilder::PathBuilder(const PathBuilderConfig& cfg)
       !std::isfinite(cfg.change_blend_mm) || cfg.change_blend_mm < 0) {
     throw std::invalid_argument("PathBuilderConfig: the posture change (change_at_mm, torch_after, change_blend_mm >= 0) must be finite");
   }
+  if (cfg.change_point_mm && !cfg.change_point_mm->allFinite())
+    throw std::invalid_argument("PathBuilderConfig.change_point_mm must be finite");
+  change_s_ = cfg.change_at_mm;
   n_ = static_cast<std::uint64_t>(2 * cfg.fit_neighbours + 1);
   const auto n = static_cast<std::size_t>(n_);
   ring_.resize(n);
@@ -227,6 +230,7 @@ void PathBuilder::reset() noexcept {
   last_pos_.setZero();
   s_total_ = 0;
   have_last_pos_ = false;
+  change_s_ = cfg_.change_at_mm;
   out_head_ = out_count_ = 0;
   stats_ = {};
 }
@@ -394,9 +398,14 @@ void PathBuilder::emit_up_to(std::uint64_t last_seq) noexcept {
     pp.s_mm = s_total_;
     pp.t_s = sp.t_s;
     pp.path = make_transform(post.r, pos);
-    pp.target = pp.path * (cfg_.change_at_mm < 0 ? offset_
-                                                  : tracking_offset(torch_angles_at(cfg_.torch, cfg_.torch_after, s_total_,
-                                                                                    cfg_.change_at_mm, cfg_.change_blend_mm)));
+    if (cfg_.change_point_mm) {
+      // x_m ahead along this point's X: where the path will pass it (kept once passed).
+      const double ahead = (*cfg_.change_point_mm - pos).dot(post.r.col(0));
+      if (ahead >= 0 || change_s_ < 0) change_s_ = std::max(0.0, s_total_ + ahead);
+    }
+    pp.target = pp.path * (change_s_ < 0 ? offset_
+                                         : tracking_offset(torch_angles_at(cfg_.torch, cfg_.torch_after, s_total_,
+                                                                           change_s_, cfg_.change_blend_mm)));
     release(pp);
   }
   next_emit_ = last_seq + 1;

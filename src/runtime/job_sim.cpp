@@ -399,7 +399,7 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
       if (user) user(pc);
       if (weld.torch) pc.path.torch = *weld.torch;
       if (weld.posture_change) {
-        pc.path.change_at_mm = wr.posture_change_s_mm;
+        pc.path.change_point_mm = weld.posture_change->at_mm;  // where the path passes x_m
         pc.path.torch_after = weld.posture_change->after;
         pc.path.change_blend_mm = opt.posture_blend_mm;
       }
@@ -419,10 +419,7 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
       const auto& curve = simcell->workpiece().curve();
       // Where the torch stopped: the tracking target at the seam's end.
       const double len = curve.length();
-      const TorchAngles end_torch = used_path.change_at_mm < 0
-                                        ? used_path.torch
-                                        : torch_angles_at(used_path.torch, used_path.torch_after, len,
-                                                          used_path.change_at_mm, used_path.change_blend_mm);
+      const TorchAngles end_torch = used_path.change_point_mm ? used_path.torch_after : used_path.torch;
       const Transform end = tracking_target(simcell->tool_pose_on_seam(len), end_torch);
       const SimJobWeld& next = welds[i + 1];
       const Transform next_scan = scan_pose(cell_in, next.start_posture, next.planned_start_mm, standoff_mm(cell_in, next));

@@ -26,7 +26,10 @@ class TargetCurve {
  public:
   /// The torch angles of `path` along the seam: path.torch, or with a posture change
   /// (change_at_mm >= 0) the same schedule as the path builder's, s from the true seam start.
-  TargetCurve(const sim::SimCell& cell, const PathBuilderConfig& path) {
+  TargetCurve(const sim::SimCell& cell, const PathBuilderConfig& path)
+      : path_(path),
+        change_s_(path.change_point_mm ? cell.workpiece().curve().closest_arc_length(*path.change_point_mm)
+                                       : path.change_at_mm) {
     const double len = cell.workpiece().curve().length();
     const auto n = static_cast<std::size_t>(std::ceil(len / kTruthStepMm)) + 1;
     s_.reserve(n);
@@ -34,13 +37,15 @@ class TargetCurve {
     for (std::size_t i = 0; i < n; ++i) {
       const double s = std::min(len, static_cast<double>(i) * kTruthStepMm);
       s_.push_back(s);
-      q_.push_back(tracking_target(cell.tool_pose_on_seam(s), torch_at(path, s)));
+      q_.push_back(tracking_target(cell.tool_pose_on_seam(s), torch_at(s)));
     }
   }
 
-  static TorchAngles torch_at(const PathBuilderConfig& path, double s_mm) {
-    if (path.change_at_mm < 0) return path.torch;
-    return torch_angles_at(path.torch, path.torch_after, s_mm, path.change_at_mm, path.change_blend_mm);
+  /// The torch angles at arc length s of the true seam: change_at_mm from the seam's start,
+  /// or at change_point_mm's arc length on it.
+  TorchAngles torch_at(double s_mm) const {
+    if (change_s_ < 0) return path_.torch;
+    return torch_angles_at(path_.torch, path_.torch_after, s_mm, change_s_, path_.change_blend_mm);
   }
 
   struct Nearest {
@@ -97,6 +102,8 @@ class TargetCurve {
   static constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
 
  private:
+  PathBuilderConfig path_;
+  double change_s_ = -1;
   std::vector<double> s_;
   std::vector<Transform> q_;
 };
@@ -170,7 +177,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   for (double s = 0;; s += 1.0) {
     const double ss = std::min(s, rep.seam_length_mm);
     rep.seam_mm.push_back(simcell->workpiece().curve().point(ss));
-    rep.target_mm.push_back(tracking_target(simcell->tool_pose_on_seam(ss), TargetCurve::torch_at(pc.path, ss)).translation());
+    rep.target_mm.push_back(tracking_target(simcell->tool_pose_on_seam(ss), truth.torch_at(ss)).translation());
     if (ss >= rep.seam_length_mm) break;
   }
   const double dt = 1.0 / pc.law.control_rate_hz;

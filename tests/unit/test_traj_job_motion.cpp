@@ -126,6 +126,39 @@ TEST(TrajPostureChange, ThePathBuilderChangesTheTorchAnglesAtXm) {
   EXPECT_THROW(PathBuilder{cfg}, std::invalid_argument);
 }
 
+// At a point: the seam measured from x = 7 on (the first path point is not at the weld's
+// start), x_m at x = 60: the change happens at x = 60, i.e. 53 mm of path, not 60.
+TEST(TrajPostureChange, AtAPointWhereverThePathBegan) {
+  PathBuilderConfig cfg;
+  cfg.torch = TorchAngles{10 * kDeg, 0, 12};
+  cfg.torch_after = TorchAngles{-20 * kDeg, 30 * kDeg, 12};
+  cfg.change_point_mm = Vec3(60, 0, 0);
+  cfg.change_blend_mm = 10;
+  PathBuilder b(cfg);
+  std::vector<PathPoint> out;
+  for (int i = 7; i <= 150; ++i) {
+    SeamPoint sp;
+    sp.t_s = i * 0.1;
+    sp.p_mm = Vec3(i * 1.0, 0, 0);
+    sp.side_l = Vec3(0, 1, 1);
+    sp.side_r = Vec3(0, -1, 1);
+    b.push(sp);
+    for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  }
+  b.flush();
+  for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  ASSERT_GT(out.size(), 100u);
+  const double s0 = out.front().path.translation().x();  // where the path began
+  for (const PathPoint& pp : out) {
+    const double x = pp.path.translation().x();
+    const Transform expect =
+        pp.path * tracking_offset(torch_angles_at(cfg.torch, cfg.torch_after, pp.s_mm, 60 - s0, 10));
+    EXPECT_LT((pp.target.translation() - expect.translation()).norm(), 1e-6) << "x = " << x;
+  }
+  cfg.change_point_mm = Vec3(std::nan(""), 0, 0);
+  EXPECT_THROW(PathBuilder{cfg}, std::invalid_argument);
+}
+
 TEST(TrajTransit, LiftCrossAtClearanceAndComeDownToTheApproachPoint) {
   const Mat3 down = rotation_from_rpy(std::numbers::pi, 0, 0);  // Z_t = -Z of the base
   const Mat3 down_turned = down * rot_z(std::numbers::pi / 2);

@@ -9,6 +9,7 @@
 #include "seamtrack/core/trajectory.hpp"
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -125,6 +126,11 @@ struct PathBuilderConfig {
   /// (s_mm of the path points, from the first one), the torch angles become torch_after,
   /// blended over change_blend_mm around it (torch_angles_at). change_at_mm < 0: no change.
   double change_at_mm = -1;
+  /// Or at a point: x_m itself (base frame). The change then happens where the path passes
+  /// it, whatever path length the first path point started at: at each path point before
+  /// x_m the change's path length is re-estimated as s + (x_m - P).X (exact on a straight
+  /// seam, converging on a curved one), and kept once x_m is passed. Overrides change_at_mm.
+  std::optional<Vec3> change_point_mm;
   TorchAngles torch_after{};
   double change_blend_mm = 10;
   Vec3 z_hint{0, 0, -1};       // into the material, before the first posture (then: previous Z)
@@ -190,6 +196,7 @@ class PathBuilder {
   Vec3 last_pos_ = Vec3::Zero();
   double s_total_ = 0;
   bool have_last_pos_ = false;
+  double change_s_ = -1;  // the posture change's path length (change_at_mm, or from change_point_mm)
   std::vector<PathPoint> out_;
   std::size_t out_head_ = 0, out_count_ = 0;
   PathBuilderStats stats_;

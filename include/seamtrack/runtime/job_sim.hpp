@@ -40,8 +40,8 @@ struct SimJobWeld {
   /// alpha, beta, d of the weld (the job file's); nullopt: the cell's tracking angles.
   std::optional<TorchAngles> torch;
   /// The posture change (MULTI Fig. 9): x_m where the localisation put it (base frame) and
-  /// the angles after it. Tracking switches at x_m's distance along the seam from the start
-  /// found by the search (PathBuilderConfig::change_at_mm), blended over posture_blend_mm.
+  /// the angles after it. Tracking switches where its path passes x_m
+  /// (PathBuilderConfig::change_point_mm), blended over posture_blend_mm.
   struct PostureChange {
     Vec3 at_mm = Vec3::Zero();
     TorchAngles after;
@@ -98,7 +98,7 @@ struct SimWeldReport {
   std::vector<Transform> transit;     // waypoints to the next weld (empty for the last)
   TransitFlight flight;               // the transit flown (the last weld: none)
   bool arc_off_for_transit = false;   // the welder's arc was off when the transit began
-  double posture_change_s_mm = -1;    // where tracking changed the posture (-1: no change)
+  double posture_change_s_mm = -1;    // x_m's distance along Gamma from the found start (-1: no change)
 };
 
 struct SimJobReport {
