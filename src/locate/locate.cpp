@@ -2,11 +2,14 @@
 // Open3D's headers stay in this file (they are heavy to compile).
 #include "seamtrack/locate/locate.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <open3d/geometry/KDTreeFlann.h>
 #include <open3d/geometry/KDTreeSearchParam.h>
 #include <open3d/geometry/PointCloud.h>
 #include <open3d/geometry/TriangleMesh.h>
+#include <open3d/core/Tensor.h>
 #include <open3d/io/PointCloudIO.h>
+#include <open3d/t/geometry/RaycastingScene.h>
 #include <open3d/io/TriangleMeshIO.h>
 #include <open3d/pipelines/registration/CorrespondenceChecker.h>
 #include <open3d/pipelines/registration/Feature.h>
@@ -29,6 +32,7 @@
 #include <numbers>
 #include <tuple>
 #include <utility>
+#include <sstream>
 
 namespace seamtrack::locate {
 
@@ -95,12 +99,153 @@ Transform to_iso(const Eigen::Matrix4d& m) {
   return t;
 }
 
+/// The most a normal group's points are up-weighted by (refine_point_to_plane).
+constexpr double kGroupBoost = 4.0;
+
+/// The principal (largest-spread) direction of points projected on the plane of normal n.
+Vec3 principal_axis(const std::vector<Vec3>& pts, const Vec3& n) {
+  Vec3 c = Vec3::Zero();
+  for (const Vec3& v : pts) c += v;
+  c /= static_cast<double>(std::max<std::size_t>(1, pts.size()));
+  Mat3 cov = Mat3::Zero();
+  for (const Vec3& v : pts) {
+    const Vec3 d = (v - c) - n.dot(v - c) * n;
+    cov += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(cov);
+  return es.eigenvectors().col(2).normalized();
+}
+
 /// Coarse-to-fine distances: from `first`, halving, down to `last` (both included).
 std::vector<double> stages(double first, double last) {
   std::vector<double> d;
   for (double x = first; x > last * 1.001; x *= 0.5) d.push_back(x);
   d.push_back(last);
   return d;
+}
+
+
+/// ICP of measured points (base frame) on a part's dense model cloud (part frame, the mesh's
+/// exact normals), Gauss-Newton with a Huber kernel, coarse to fine over `distances`.
+///  - point-to-plane, measured -> model: each measured point to the nearest camera-facing
+///    model sample within the stage's distance, the residual along the sample's normal (no
+///    voxel blurring a plate's 10 mm edges, no normal estimated across a corner). Each normal
+///    group (quantised direction) is up-weighted towards the largest group's count, at most
+///    by group_boost, so that a few side-face points are not drowned by a face's many.
+///  - on the last stage, tangential point-to-point both ways (measured -> model and model ->
+///    measured, the model's camera-facing samples off contact faces): what pins a face along
+///    its own plane when no side face is seen: the measured face must lie within the model's
+///    outline and the model's outline must be covered by measured points; the two boundary
+///    biases (the nearest neighbour is inward of a boundary on both clouds) cancel.
+struct Refined {
+  Transform base_T_part = Transform::Identity();
+  std::size_t inliers = 0;
+  double rmse_mm = 0;
+};
+
+/// The exact closest points on a part's mesh (part frame) of points (part frame): closest
+/// point and the triangle's normal.
+void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vector<Vec3>& pts, std::vector<Vec3>& c,
+                    std::vector<Vec3>& n) {
+  namespace core = open3d::core;
+  std::vector<float> q(3 * pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (int k = 0; k < 3; ++k) q[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(pts[i][k]);
+  const core::Tensor qt(q, {static_cast<std::int64_t>(pts.size()), 3}, core::Float32);
+  auto res = scene.ComputeClosestPoints(qt, /*nthreads=*/1);
+  const core::Tensor cp = res["points"].Contiguous().To(core::Float64);
+  const core::Tensor cn = res["primitive_normals"].Contiguous().To(core::Float64);
+  const double* cpd = cp.GetDataPtr<double>();
+  const double* cnd = cn.GetDataPtr<double>();
+  c.resize(pts.size());
+  n.resize(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    c[i] = Vec3(cpd[3 * i], cpd[3 * i + 1], cpd[3 * i + 2]);
+    n[i] = Vec3(cnd[3 * i], cnd[3 * i + 1], cnd[3 * i + 2]);
+  }
+}
+
+/// Point-to-mesh ICP: each measured point (base frame) to its exact closest point on the
+/// part's mesh within the stage's distance, Gauss-Newton with a Huber kernel, coarse to fine
+/// over `distances`. Where the closest point lies inside a triangle the residual is along the
+/// triangle's normal (point-to-plane, with the mesh's exact normal: no voxel blurring a
+/// plate's 10 mm edges, no normal estimated across a corner); where it lies on an edge of the
+/// mesh (the measured point is beyond the part's outline) the residual is the whole offset,
+/// which pulls the outline over the measured points: that is what pins a face along its own
+/// plane when none of its side faces is seen. Each residual direction group (quantised) is
+/// up-weighted towards the largest group's count, at most by group_boost, so that a few
+/// side-face or outline points are not drowned by a face's many.
+Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
+               const std::vector<double>& distances, double huber_mm, int iterations,
+               double group_boost = kGroupBoost) {
+  Refined out;
+  out.base_T_part = base_T_part;
+  if (meas.size() < 10) return out;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  std::vector<Vec3> pp(meas.size()), c, cn;
+  for (std::size_t stage = 0; stage < distances.size(); ++stage) {
+    const double dist = distances[stage];
+    std::map<std::tuple<long, long, long>, double> group_count;
+    for (int it = 0; it < iterations; ++it) {
+      const Transform part_T_base = out.base_T_part.inverse();
+      for (std::size_t i = 0; i < meas.size(); ++i) pp[i] = part_T_base * meas[i];
+      closest_points(scene, pp, c, cn);
+      // Residual direction and offset per match.
+      std::vector<std::pair<std::size_t, Vec3>> matches;
+      group_count.clear();
+      for (std::size_t i = 0; i < pp.size(); ++i) {
+        const Vec3 e = pp[i] - c[i];
+        const double len = e.norm();
+        if (!(len <= dist)) continue;
+        Vec3 u = cn[i];
+        if (len > 1e-6 && std::abs(u.dot(e)) < 0.999 * len) u = e / len;  // on an edge of the mesh
+        matches.emplace_back(i, u);
+        group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+      }
+      if (matches.size() < 6) return out;
+      double largest = 0;
+      for (const auto& [k, v] : group_count) largest = std::max(largest, v);
+      Mat6 H = Mat6::Zero();
+      Vec6 g6 = Vec6::Zero();
+      double sum_r2 = 0;
+      std::size_t inl = 0;
+      for (const auto& [i, u] : matches) {
+        const double r = u.dot(pp[i] - c[i]);
+        const double ar = std::abs(r);
+        const double gw = std::min(group_boost, std::sqrt(largest / group_count[{std::lround(u.x() * 4),
+                                                                                  std::lround(u.y() * 4),
+                                                                                  std::lround(u.z() * 4)}]));
+        const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw;
+        Vec6 J;
+        J.head<3>() = pp[i].cross(u);
+        J.tail<3>() = u;
+        H.noalias() += w * J * J.transpose();
+        g6.noalias() += w * r * J;
+        if (ar <= 2 * huber_mm) {
+          sum_r2 += r * r;
+          ++inl;
+        }
+      }
+      const Vec6 xi = H.ldlt().solve(-g6);
+      if (!xi.allFinite()) return out;
+      Transform delta = Transform::Identity();
+      const double angle = xi.head<3>().norm();
+      if (angle > 1e-12) delta.linear() = Eigen::AngleAxisd(angle, xi.head<3>() / angle).toRotationMatrix();
+      delta.translation() = xi.tail<3>();
+      out.base_T_part = to_iso((delta * part_T_base).inverse().matrix());
+      out.inliers = inl;
+      out.rmse_mm = inl ? std::sqrt(sum_r2 / static_cast<double>(inl)) : 0;
+      if (angle < 1e-7 && xi.tail<3>().norm() < 1e-5) break;
+    }
+    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
+      std::fprintf(stderr, "  refine d=%.2f:", dist);
+      for (const auto& [key, v] : group_count)
+        std::fprintf(stderr, " (%ld,%ld,%ld):%.0f", std::get<0>(key), std::get<1>(key), std::get<2>(key), v);
+      std::fprintf(stderr, "\n");
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -263,6 +408,9 @@ Cloud filter_measured(const Cloud& camera_cloud, const job::LocateParams& p, Fil
 // Localiser.
 
 struct Localiser::Model {
+  OrientedCloud dense;   // model_sample_spacing_mm, all faces (the last stages: measured -> model)
+  std::vector<bool> contact;  // per dense point: on a contact face
+  std::shared_ptr<open3d::t::geometry::RaycastingScene> scene;  // the mesh (part frame): closest points
   OrientedCloud fine;    // voxel_mm, contact faces removed
   OrientedCloud coarse;  // coarse_voxel_mm
   Vec3 centroid = Vec3::Zero();
@@ -325,6 +473,23 @@ Localiser::Create Localiser::create(std::vector<PartModel> parts, const std::str
     Model m;
     m.fine = voxel_oriented(kept, params.voxel_mm);
     m.coarse = voxel_oriented(kept, params.coarse_voxel_mm);
+    // All faces: the last stages match measured points to the model, so a face nobody sees
+    // (a contact face) pulls nothing, and the plate's surface under a stiffener that has moved
+    // off its CAD place is there to explain the plate points it uncovers.
+    m.dense = dense[i];
+    m.contact = drop;
+    {
+      namespace core = open3d::core;
+      std::vector<float> v;
+      std::vector<std::uint32_t> t;
+      for (const Vec3& x : parts[i].mesh.vertices)
+        for (int k = 0; k < 3; ++k) v.push_back(static_cast<float>(x[k]));
+      for (const Eigen::Vector3i& x : parts[i].mesh.triangles)
+        for (int k = 0; k < 3; ++k) t.push_back(static_cast<std::uint32_t>(x[k]));
+      m.scene = std::make_shared<open3d::t::geometry::RaycastingScene>();
+      m.scene->AddTriangles(core::Tensor(v, {static_cast<std::int64_t>(parts[i].mesh.vertices.size()), 3}, core::Float32),
+                            core::Tensor(t, {static_cast<std::int64_t>(parts[i].mesh.triangles.size()), 3}, core::UInt32));
+    }
     {
       // Normals of the coarse cloud estimated as the measured cloud's are (PCA over the same
       // radius), so that the FPFH features compare; oriented like the mesh's (outward).
@@ -370,7 +535,16 @@ Localiser::Create Localiser::create(std::vector<PartModel> parts, const std::str
     std::sort(accs.begin(), accs.end(), [](const Acc& x, const Acc& y) { return x.area > y.area; });
     for (std::size_t k = 0; k < accs.size() && k < 2; ++k)
       if (k == 0 || accs[k].area >= 0.8 * accs[0].area)
-        l.faces_.push_back({accs[k].normal.normalized(), accs[k].centre / accs[k].area});
+      {
+        // The face's samples (those with its normal): its principal in-plane direction, for
+        // the plane-sweep's yaw hypotheses.
+        const Vec3 n = accs[k].normal.normalized();
+        std::vector<Vec3> on_face;
+        const OrientedCloud& d = dense[l.reference_];
+        for (std::size_t q = 0; q < d.points.size(); ++q)
+          if (d.normals[q].dot(n) > 0.99) on_face.push_back(d.points[q]);
+        l.faces_.push_back({n, accs[k].centre / accs[k].area, principal_axis(on_face, n)});
+      }
   }
   l.parts_ = std::move(parts);
   out.localiser.emplace(std::move(l));
@@ -498,10 +672,15 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     for (std::size_t k : inliers) c_meas += meas_coarse->points_[k];
     c_meas /= static_cast<double>(std::max<std::size_t>(1, inliers.size()));
     if (n_meas.dot(cam - c_meas) < 0) n_meas = -n_meas;
-    for (const Face& f : faces_) {
-      const Mat3 r0 = Quat::FromTwoVectors(f.normal, n_meas).toRotationMatrix();
-      for (int step = 0; step < p.yaw_steps; ++step) {
-        const double yaw = 2 * std::numbers::pi * step / p.yaw_steps;
+    // Yaw hypotheses: the measured plane's principal in-plane direction laid on each face's
+    // (0, 90, 180, 270 degrees: the axis' sign and a near-square outline), each refined by
+    // coarse ICP; the full sweep of yaw_steps only when none of them fits.
+    std::vector<Vec3> plane_pts;
+    plane_pts.reserve(inliers.size());
+    for (std::size_t k : inliers) plane_pts.push_back(meas_coarse->points_[k]);
+    const Vec3 axis_meas = principal_axis(plane_pts, n_meas);
+    auto try_yaws = [&](const Face& f, const Mat3& r0, const std::vector<double>& yaws) {
+      for (const double yaw : yaws) {
         const Mat3 rr = Eigen::AngleAxisd(yaw, n_meas).toRotationMatrix() * r0;
         const Transform hyp = make_transform(rr, c_meas - rr * f.centroid);
         const auto [refined, fit] = coarse_icp(hyp, 4 * p.icp_distance_mm, 8);
@@ -510,6 +689,23 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
           pose = refined;
           r.global_fitness = fit;
         }
+      }
+    };
+    for (const Face& f : faces_) {
+      const Mat3 r0 = Quat::FromTwoVectors(f.normal, n_meas).toRotationMatrix();
+      const Vec3 a = r0 * f.axis;
+      const double yaw0 = std::atan2(n_meas.dot(a.cross(axis_meas)), a.dot(axis_meas));
+      std::vector<double> yaws;
+      for (int k = 0; k < 4; ++k) yaws.push_back(yaw0 + k * 0.5 * std::numbers::pi);
+      try_yaws(f, r0, yaws);
+    }
+    lap("plane axes", inliers.size());
+    if (best < p.min_fitness) {
+      for (const Face& f : faces_) {
+        const Mat3 r0 = Quat::FromTwoVectors(f.normal, n_meas).toRotationMatrix();
+        std::vector<double> yaws;
+        for (int step = 0; step < p.yaw_steps; ++step) yaws.push_back(2 * std::numbers::pi * step / p.yaw_steps);
+        try_yaws(f, r0, yaws);
       }
     }
     lap("plane sweep", inliers.size());
@@ -531,37 +727,71 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     }
   }
 
-  // ---- fine ICP point-to-plane on the whole model ----
-  for (double d : stages(std::min(p.icp_distance_mm, 2 * p.coarse_voxel_mm), p.icp_final_distance_mm)) {
+  // ---- fine ICP point-to-plane on the whole model (the coarse pose to a few mm) ----
+  for (double d : stages(std::min(p.icp_distance_mm, 2 * p.coarse_voxel_mm), 2 * p.icp_final_distance_mm)) {
     o3g::PointCloud src;
     for (std::size_t i = 0; i < models_.size(); ++i) src += *facing_cloud(i, pose);
     const auto res = reg::RegistrationICP(src, meas, d, pose.matrix(), reg::TransformationEstimationPointToPlane(),
-                                          reg::ICPConvergenceCriteria(1e-7, 1e-7, 20));
+                                          reg::ICPConvergenceCriteria(1e-6, 1e-6, 10));
     pose = to_iso(res.transformation_);
   }
   lap("fine icp", 0);
 
-  // ---- GICP (ASSY) on the reference part alone: the workpiece pose ----
-  auto gicp = [&](std::size_t part, const o3g::PointCloud& target, Transform init, double first, double last,
-                  int iterations) {
-    for (double d : stages(first, last)) {
-      auto src = facing_cloud(part, init);
-      src->EstimateCovariances(o3g::KDTreeSearchParamKNN(20));
-      const auto res = reg::RegistrationGeneralizedICP(*src, target, d, init.matrix(),
-                                                       reg::TransformationEstimationForGeneralizedICP(),
-                                                       reg::ICPConvergenceCriteria(1e-8, 1e-8, iterations));
-      init = to_iso(res.transformation_);
+  // The unfiltered measured points (base frame) near the model: the last stages work on the
+  // camera's own points, not the voxel grid's means (which blur a plate's 10 mm edges).
+  Cloud raw;
+  {
+    o3g::PointCloud all_posed;
+    for (const Model& m : models_) all_posed.points_.insert(all_posed.points_.end(), m.fine.points.begin(), m.fine.points.end());
+    all_posed.Transform(pose.matrix());
+    const o3g::KDTreeFlann tree(all_posed);
+    const double reach = p.part_search_mm + p.voxel_mm;
+    std::vector<int> nn(1);
+    std::vector<double> d2(1);
+    for (const Vec3& v : camera_cloud) {
+      if (!v.allFinite() || !(v.z() > 0) || v.z() > p.max_depth_mm) continue;
+      const Vec3 b = base_T_camera * v;
+      if (tree.SearchKNN(b, 1, nn, d2) > 0 && d2[0] <= reach * reach) raw.push_back(b);
     }
-    return init;
-  };
-  // Many iterations: a plate's in-plane position is held by its edges only, and GICP slides
-  // it there slowly.
-  pose = gicp(reference_, meas, pose, std::max(p.icp_final_distance_mm, 0.5 * p.icp_distance_mm),
-              p.icp_final_distance_mm, 100);
+  }
+  lap("raw points near", raw.size());
+  if (const char* e = std::getenv("SEAMTRACK_LOCATE_INIT")) {  // TEMP diagnosis
+    Eigen::Matrix4d m;
+    std::istringstream in(e);
+    for (int k = 0; k < 16; ++k) in >> m(k / 4, k % 4);
+    pose = to_iso(m);
+  }
+  const double huber = 0.5 * p.icp_final_distance_mm;
+
+  // ---- the reference part alone, on the raw points: the workpiece pose ----
+  pose = refine(raw, *models_[reference_].scene, pose,
+                               stages(p.icp_distance_mm, p.icp_final_distance_mm), huber, 15).base_T_part;
   r.base_T_cad = pose;
-  lap("reference gicp", 0);
+  lap("reference refine", 0);
 
   // ---- each other part on its own (ASSY eq. 1) ----
+  // A measured point is explained by a part (at a pose) when the nearest of its dense samples
+  // is within reach and the point is within tol of that sample's plane.
+  struct Posed {
+    o3g::PointCloud pc;
+    std::unique_ptr<o3g::KDTreeFlann> tree;
+  };
+  auto posed = [&](std::size_t part, const Transform& t) {
+    Posed out;
+    out.pc = to_o3d(models_[part].dense);
+    out.pc.Transform(t.matrix());
+    out.tree = std::make_unique<o3g::KDTreeFlann>(out.pc);
+    return out;
+  };
+  std::vector<int> nn(1);
+  std::vector<double> d2(1);
+  auto near_plane = [&](const Posed& m, const Vec3& v, double reach, double tol) {
+    if (m.tree->SearchKNN(v, 1, nn, d2) < 1 || d2[0] > reach * reach) return false;
+    const std::size_t q = static_cast<std::size_t>(nn[0]);
+    return std::abs(m.pc.normals_[q].dot(v - m.pc.points_[q])) <= tol;
+  };
+  const Posed ref_dense = posed(reference_, pose);
+  const double sample_reach = 2 * p.model_sample_spacing_mm + p.icp_final_distance_mm;
   std::vector<Transform> poses(models_.size(), pose);
   o3g::PointCloud ref_posed = to_o3d(models_[reference_].fine);
   ref_posed.Transform(pose.matrix());
@@ -584,8 +814,14 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
       if (near.size() < 30) {
         pr.reason = std::to_string(near.size()) + " measured points near the part (expected at least 30)";
       } else {
-        const auto target = meas.SelectByIndex(near);
-        poses[i] = gicp(i, *target, pose, p.part_search_mm, p.icp_final_distance_mm, 40);
+        const Posed part_dense = posed(i, pose);
+        Cloud target;
+        for (const Vec3& v : raw)
+          if (near_plane(part_dense, v, p.part_search_mm + p.voxel_mm, p.part_search_mm + p.voxel_mm) &&
+              !near_plane(ref_dense, v, sample_reach, p.icp_final_distance_mm))
+            target.push_back(v);
+        poses[i] = refine(target, *models_[i].scene, pose,
+                                         stages(p.part_search_mm, p.icp_final_distance_mm), huber, 15).base_T_part;
       }
     }
     pr.base_T_part = poses[i];

@@ -88,8 +88,17 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
     s.base_T_camera = pl.base_T_camera;
     s.seed = 100 + static_cast<std::uint64_t>(i);
     const Cloud cloud = synthetic_scan(panel().parts, s);
+    if (std::getenv("TRUTH_INIT")) {
+      std::string m;
+      for (int k = 0; k < 16; ++k) m += std::to_string(pl.base_T_cad.matrix()(k / 4, k % 4)) + " ";
+      setenv("SEAMTRACK_LOCATE_INIT", m.c_str(), 1);
+    }
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
+    {
+      const Vec3 ev = pl.base_T_cad.linear().transpose() * (r.base_T_cad * kPanelCentre - pl.base_T_cad * kPanelCentre);
+      std::printf("  error in CAD frame [%.3f %.3f %.3f]\n", ev.x(), ev.y(), ev.z());
+    }
     std::printf("placement %2d: %s fitness %.3f rmse %.3f mm (global %.3f), centre %.3f mm, %.4f deg, "
                 "welds max %.3f mm, %zu -> %zu points, %.2f s\n",
                 i, to_string(r.status), r.fitness, r.rmse_mm, r.global_fitness, e.centre_mm, e.angle_deg,

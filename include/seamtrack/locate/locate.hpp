@@ -146,6 +146,7 @@ class Localiser {
   double model_area_mm2_ = 0;
   struct Face {
     Vec3 normal, centroid;  // CAD frame
+    Vec3 axis;              // the face's principal in-plane direction (CAD frame)
   };
   std::vector<Face> faces_;  // the reference part's largest planar faces
 };
