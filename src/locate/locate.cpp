@@ -32,7 +32,6 @@
 #include <numbers>
 #include <tuple>
 #include <utility>
-#include <sstream>
 
 namespace seamtrack::locate {
 
@@ -101,6 +100,8 @@ Transform to_iso(const Eigen::Matrix4d& m) {
 
 /// The most a normal group's points are up-weighted by (refine_point_to_plane).
 constexpr double kGroupBoost = 4.0;
+/// Gauss-Newton iterations per distance stage of refine().
+constexpr int kIterations = 10;
 
 /// The principal (largest-spread) direction of points projected on the plane of normal n.
 Vec3 principal_axis(const std::vector<Vec3>& pts, const Vec3& n) {
@@ -176,20 +177,24 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
 /// up-weighted towards the largest group's count, at most by group_boost, so that a few
 /// side-face or outline points are not drowned by a face's many.
 Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
-               const std::vector<double>& distances, double huber_mm, int iterations,
+               const std::vector<double>& distances, double huber_mm, int iterations, bool coarse_only = false,
                double group_boost = kGroupBoost) {
   Refined out;
   out.base_T_part = base_T_part;
   if (meas.size() < 10) return out;
   using Vec6 = Eigen::Matrix<double, 6, 1>;
   using Mat6 = Eigen::Matrix<double, 6, 6>;
-  std::vector<Vec3> pp(meas.size()), c, cn;
+  std::vector<Vec3> pp, c, cn;
   for (std::size_t stage = 0; stage < distances.size(); ++stage) {
     const double dist = distances[stage];
+    // The coarse stages on every 4th point (they only bring the pose within the next stage's
+    // reach), the last on all.
+    const std::size_t stride = stage + 1 == distances.size() && !coarse_only ? 1 : 4;
     std::map<std::tuple<long, long, long>, double> group_count;
     for (int it = 0; it < iterations; ++it) {
       const Transform part_T_base = out.base_T_part.inverse();
-      for (std::size_t i = 0; i < meas.size(); ++i) pp[i] = part_T_base * meas[i];
+      pp.clear();
+      for (std::size_t i = 0; i < meas.size(); i += stride) pp.push_back(part_T_base * meas[i]);
       closest_points(scene, pp, c, cn);
       // Residual direction and offset per match.
       std::vector<std::pair<std::size_t, Vec3>> matches;
@@ -236,7 +241,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       out.base_T_part = to_iso((delta * part_T_base).inverse().matrix());
       out.inliers = inl;
       out.rmse_mm = inl ? std::sqrt(sum_r2 / static_cast<double>(inl)) : 0;
-      if (angle < 1e-7 && xi.tail<3>().norm() < 1e-5) break;
+      if (angle < 1e-6 && xi.tail<3>().norm() < 1e-4) break;
     }
     if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
       std::fprintf(stderr, "  refine d=%.2f:", dist);
@@ -624,15 +629,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     const o3g::PointCloud full = to_o3d(models_[part].fine);
     return full.SelectByIndex(facing(full, base_T_part.inverse() * cam));
   };
-  auto facing_all = [&](const std::vector<Transform>& poses) {
-    auto all = std::make_shared<o3g::PointCloud>();
-    for (std::size_t i = 0; i < models_.size(); ++i) {
-      auto f = facing_cloud(i, poses[i]);
-      f->Transform(poses[i].matrix());
-      *all += *f;
-    }
-    return all;
-  };
+
 
   // RANSAC, then ICP point-to-plane on the whole model, coarse to fine. RANSAC can settle on
   // a wrong pose (a symmetric stretch, clutter): up to kAttempts seeds, the best fitness kept.
@@ -708,6 +705,9 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
         try_yaws(f, r0, yaws);
       }
     }
+    // The hypotheses were screened with few iterations: the best one refined.
+    std::tie(pose, r.global_fitness) = coarse_icp(pose, 2 * p.icp_distance_mm, 10);
+    best = r.global_fitness;
     lap("plane sweep", inliers.size());
   }
   for (int attempt = 0; p.global_alignment == job::GlobalAlignment::fpfh_ransac && attempt < kAttempts &&
@@ -737,39 +737,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   }
   lap("fine icp", 0);
 
-  // The unfiltered measured points (base frame) near the model: the last stages work on the
-  // camera's own points, not the voxel grid's means (which blur a plate's 10 mm edges).
-  Cloud raw;
-  {
-    o3g::PointCloud all_posed;
-    for (const Model& m : models_) all_posed.points_.insert(all_posed.points_.end(), m.fine.points.begin(), m.fine.points.end());
-    all_posed.Transform(pose.matrix());
-    const o3g::KDTreeFlann tree(all_posed);
-    const double reach = p.part_search_mm + p.voxel_mm;
-    std::vector<int> nn(1);
-    std::vector<double> d2(1);
-    for (const Vec3& v : camera_cloud) {
-      if (!v.allFinite() || !(v.z() > 0) || v.z() > p.max_depth_mm) continue;
-      const Vec3 b = base_T_camera * v;
-      if (tree.SearchKNN(b, 1, nn, d2) > 0 && d2[0] <= reach * reach) raw.push_back(b);
-    }
-  }
-  lap("raw points near", raw.size());
-  if (const char* e = std::getenv("SEAMTRACK_LOCATE_INIT")) {  // TEMP diagnosis
-    Eigen::Matrix4d m;
-    std::istringstream in(e);
-    for (int k = 0; k < 16; ++k) in >> m(k / 4, k % 4);
-    pose = to_iso(m);
-  }
   const double huber = 0.5 * p.icp_final_distance_mm;
-
-  // ---- the reference part alone, on the raw points: the workpiece pose ----
-  pose = refine(raw, *models_[reference_].scene, pose,
-                               stages(p.icp_distance_mm, p.icp_final_distance_mm), huber, 15).base_T_part;
-  r.base_T_cad = pose;
-  lap("reference refine", 0);
-
-  // ---- each other part on its own (ASSY eq. 1) ----
   // A measured point is explained by a part (at a pose) when the nearest of its dense samples
   // is within reach and the point is within tol of that sample's plane.
   struct Posed {
@@ -790,6 +758,44 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     const std::size_t q = static_cast<std::size_t>(nn[0]);
     return std::abs(m.pc.normals_[q].dot(v - m.pc.points_[q])) <= tol;
   };
+  // ---- the reference part alone, point-to-mesh on the filtered cloud: its outline pulled
+  // over the measured face (a plate slid along its stiffeners is brought back) ----
+  {
+    const Posed ref_coarse = posed(reference_, pose);
+    Cloud near;
+    for (const Vec3& v : meas.points_)
+      if (ref_coarse.tree->SearchKNN(v, 1, nn, d2) > 0 && d2[0] <= 16 * p.icp_distance_mm * p.icp_distance_mm)
+        near.push_back(v);
+    pose = refine(near, *models_[reference_].scene, pose, stages(4 * p.icp_distance_mm, 2 * p.voxel_mm), huber,
+                  kIterations)
+               .base_T_part;
+  }
+  lap("reference coarse", 0);
+
+  // The unfiltered measured points (base frame) near the model: the last stages work on the
+  // camera's own points, not the voxel grid's means (which blur a plate's 10 mm edges).
+  Cloud raw;
+  {
+    o3g::PointCloud all_posed;
+    for (const Model& m : models_) all_posed.points_.insert(all_posed.points_.end(), m.fine.points.begin(), m.fine.points.end());
+    all_posed.Transform(pose.matrix());
+    const o3g::KDTreeFlann tree(all_posed);
+    const double reach = p.part_search_mm + p.voxel_mm;
+    for (const Vec3& v : camera_cloud) {
+      if (!v.allFinite() || !(v.z() > 0) || v.z() > p.max_depth_mm) continue;
+      const Vec3 b = base_T_camera * v;
+      if (tree.SearchKNN(b, 1, nn, d2) > 0 && d2[0] <= reach * reach) raw.push_back(b);
+    }
+  }
+  lap("raw points near", raw.size());
+
+  // ---- the reference part alone, on the raw points: the workpiece pose ----
+  pose = refine(raw, *models_[reference_].scene, pose,
+                               stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber, kIterations).base_T_part;
+  r.base_T_cad = pose;
+  lap("reference refine", 0);
+
+  // ---- each other part on its own (ASSY eq. 1) ----
   const Posed ref_dense = posed(reference_, pose);
   const double sample_reach = 2 * p.model_sample_spacing_mm + p.icp_final_distance_mm;
   std::vector<Transform> poses(models_.size(), pose);
@@ -804,34 +810,97 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     pr.reference = i == reference_;
     if (!pr.reference) {
       // The measured points near the part that the reference part does not explain.
-      o3g::PointCloud part_posed = to_o3d(models_[i].fine);
-      part_posed.Transform(pose.matrix());
-      const std::vector<double> to_part = meas.ComputePointCloudDistance(part_posed);
-      std::vector<std::size_t> near;
-      for (std::size_t k = 0; k < to_part.size(); ++k)
-        if (to_part[k] <= p.part_search_mm + p.voxel_mm && to_ref[k] > p.icp_final_distance_mm) near.push_back(k);
-      pr.measured_points = near.size();
-      if (near.size() < 30) {
-        pr.reason = std::to_string(near.size()) + " measured points near the part (expected at least 30)";
-      } else {
-        const Posed part_dense = posed(i, pose);
-        Cloud target;
-        for (const Vec3& v : raw)
-          if (near_plane(part_dense, v, p.part_search_mm + p.voxel_mm, p.part_search_mm + p.voxel_mm) &&
-              !near_plane(ref_dense, v, sample_reach, p.icp_final_distance_mm))
-            target.push_back(v);
-        poses[i] = refine(target, *models_[i].scene, pose,
-                                         stages(p.part_search_mm, p.icp_final_distance_mm), huber, 15).base_T_part;
+      const Posed part_dense = posed(i, pose);
+      Cloud target;
+      for (const Vec3& v : raw)
+        if (near_plane(part_dense, v, p.part_search_mm + p.voxel_mm, p.part_search_mm + p.voxel_mm) &&
+            !near_plane(ref_dense, v, sample_reach, p.icp_final_distance_mm))
+          target.push_back(v);
+      pr.measured_points = target.size();
+      if (target.size() < 30)
+        pr.reason = std::to_string(target.size()) + " measured points near the part (expected at least 30)";
+      else
+      {
+        // A thin part (a 10 mm flat bar) moved by most of its thickness can be caught with its
+        // near face on the measured far one: starts at the CAD pose and half part_search_mm
+        // off it along each axis of the CAD frame, screened on a quarter of the points, the
+        // one explaining most points refined.
+        const double h = 0.5 * p.part_search_mm;
+        Refined best_start;
+        best_start.base_T_part = pose;
+        bool have = false;
+        for (const Vec3& off : {Vec3(0, 0, 0), Vec3(h, 0, 0), Vec3(-h, 0, 0), Vec3(0, h, 0), Vec3(0, -h, 0),
+                                Vec3(0, 0, h), Vec3(0, 0, -h)}) {
+          const Refined c = refine(target, *models_[i].scene, pose * make_transform(Mat3::Identity(), off),
+                                   stages(p.part_search_mm, 2 * p.voxel_mm), huber, kIterations, /*coarse_only=*/true);
+          if (!have || c.inliers > best_start.inliers) {
+            best_start = c;
+            have = true;
+          }
+        }
+        poses[i] = refine(target, *models_[i].scene, best_start.base_T_part,
+                          stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber, kIterations)
+                       .base_T_part;
       }
     }
+  }
+  lap("parts refine", 0);
+
+  // The camera-facing model points (base frame) that no part hides from the camera (ray cast
+  // on the assembly, each part at its pose): a part half hidden behind another is judged on
+  // what the camera can see of it.
+  open3d::t::geometry::RaycastingScene occluders;
+  {
+    namespace core = open3d::core;
+    for (std::size_t i = 0; i < models_.size(); ++i) {
+      const Mesh& mesh = parts_[i].mesh;
+      std::vector<float> v;
+      std::vector<std::uint32_t> t;
+      for (const Vec3& x : mesh.vertices) {
+        const Vec3 y = poses[i] * x;
+        for (int k = 0; k < 3; ++k) v.push_back(static_cast<float>(y[k]));
+      }
+      for (const Eigen::Vector3i& x : mesh.triangles)
+        for (int k = 0; k < 3; ++k) t.push_back(static_cast<std::uint32_t>(x[k]));
+      occluders.AddTriangles(core::Tensor(v, {static_cast<std::int64_t>(mesh.vertices.size()), 3}, core::Float32),
+                             core::Tensor(t, {static_cast<std::int64_t>(mesh.triangles.size()), 3}, core::UInt32));
+    }
+  }
+  auto visible_cloud = [&](std::size_t part) {
+    namespace core = open3d::core;
+    auto f = facing_cloud(part, poses[part]);
+    f->Transform(poses[part].matrix());
+    if (f->points_.empty()) return f;
+    std::vector<float> rays;
+    rays.reserve(6 * f->points_.size());
+    for (const Vec3& x : f->points_) {
+      const Vec3 d = x - cam;
+      for (int k = 0; k < 3; ++k) rays.push_back(static_cast<float>(cam[k]));
+      for (int k = 0; k < 3; ++k) rays.push_back(static_cast<float>(d[k]));
+    }
+    const core::Tensor rt(rays, {static_cast<std::int64_t>(f->points_.size()), 6}, core::Float32);
+    const core::Tensor hit = occluders.CastRays(rt, /*nthreads=*/1)["t_hit"].Contiguous().To(core::Float64);
+    const double* th = hit.GetDataPtr<double>();
+    std::vector<std::size_t> keep;
+    for (std::size_t k = 0; k < f->points_.size(); ++k) {
+      const double len = (f->points_[k] - cam).norm();
+      if (!(th[k] * len < len - (p.voxel_mm + p.icp_final_distance_mm))) keep.push_back(k);
+    }
+    return f->SelectByIndex(keep);
+  };
+
+  auto all = std::make_shared<o3g::PointCloud>();
+  for (std::size_t i = 0; i < models_.size(); ++i) {
+    PartResult& pr = r.parts[i];
     pr.base_T_part = poses[i];
     pr.variation = pose.inverse() * poses[i];
     pr.centroid_shift_mm = pr.variation * models_[i].centroid - models_[i].centroid;
-    auto src = facing_cloud(i, poses[i]);
+    const auto src = visible_cloud(i);
+    *all += *src;
     if (pr.reference)
       pr.measured_points = static_cast<std::size_t>(
           std::count_if(to_ref.begin(), to_ref.end(), [&](double x) { return x <= p.icp_final_distance_mm; }));
-    const auto ev = reg::EvaluateRegistration(*src, meas, p.icp_final_distance_mm, poses[i].matrix());
+    const auto ev = reg::EvaluateRegistration(*src, meas, p.icp_final_distance_mm);
     pr.fitness = ev.fitness_;
     pr.rmse_mm = ev.inlier_rmse_;
     if (pr.reason.empty()) {
@@ -847,7 +916,6 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   }
 
   // ---- the whole assembly, each part at its own pose ----
-  const auto all = facing_all(poses);
   const auto ev = reg::EvaluateRegistration(*all, meas, p.icp_final_distance_mm);
   r.fitness = ev.fitness_;
   r.rmse_mm = ev.inlier_rmse_;

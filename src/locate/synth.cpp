@@ -156,6 +156,23 @@ Transform look_at(const Vec3& eye, const Vec3& target, const Vec3& up) {
   return make_transform(r, eye);
 }
 
+Placement random_placement(std::mt19937_64& rng, const Vec3& centre_cad, const PlacementRange& g) {
+  std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-g.tilt_rad, g.tilt_rad),
+      xy(-g.xy_mm, g.xy_mm), z(g.z_lo_mm, g.z_hi_mm), off(-g.target_off_mm, g.target_off_mm),
+      cam_tilt(g.cam_tilt_lo_rad, g.cam_tilt_hi_rad), dist(g.dist_lo_mm, g.dist_hi_mm);
+  Placement p;
+  const Mat3 r = rot_z(yaw(rng)) * rot_y(tilt(rng)) * rot_x(tilt(rng));
+  const double x = xy(rng), y = xy(rng);
+  const Vec3 t(g.centre_base.x() + x, g.centre_base.y() + y, g.centre_base.z() + z(rng));
+  p.base_T_cad = make_transform(r, t - r * centre_cad);
+  const double ox = off(rng), oy = off(rng);
+  const Vec3 target = t + Vec3(ox, oy, 0);
+  const double a = yaw(rng), c = cam_tilt(rng), d = dist(rng);
+  const Vec3 eye = target + d * Vec3(std::sin(c) * std::cos(a), std::sin(c) * std::sin(a), std::cos(c));
+  p.base_T_camera = look_at(eye, target, Vec3::UnitZ());
+  return p;
+}
+
 Cloud synthetic_scan(const std::vector<PartModel>& parts, const ScanSpec& spec) {
   std::mt19937_64 rng(spec.seed);
   // The scene in the base frame.

@@ -40,26 +40,10 @@ const Localiser& localiser() {
   return l;
 }
 
-struct Placement {
-  Transform base_T_cad;
-  Transform base_T_camera;
-};
-
 /// Random yaw over the full circle, translations of hundreds of mm, a few degrees of tilt; the
-/// camera 1.1 m from the panel, 20–35° off the vertical, from any side.
-Placement random_placement(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-4 * kDeg, 4 * kDeg),
-      xy(-600, 600), z(-150, 150), off(-40, 40), cam_tilt(20 * kDeg, 35 * kDeg), dist(1000, 1200);
-  Placement p;
-  const Mat3 r = rot_z(yaw(rng)) * rot_y(tilt(rng)) * rot_x(tilt(rng));
-  const Vec3 t(800 + xy(rng), xy(rng), z(rng));
-  p.base_T_cad = make_transform(r, t - r * kPanelCentre);
-  const Vec3 target = t + Vec3(off(rng), off(rng), 0);
-  const double a = yaw(rng), c = cam_tilt(rng), d = dist(rng);
-  const Vec3 eye = target + d * Vec3(std::sin(c) * std::cos(a), std::sin(c) * std::sin(a), std::cos(c));
-  p.base_T_camera = look_at(eye, target, Vec3::UnitZ());
-  return p;
-}
+/// camera 1.0–1.2 m from the panel, 20–35° off the vertical, from any side (the defaults of
+/// PlacementRange).
+Placement random_placement(std::mt19937_64& rng) { return locate::random_placement(rng, kPanelCentre); }
 
 struct Errors {
   double centre_mm, angle_deg, weld_max_mm;
@@ -88,17 +72,8 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
     s.base_T_camera = pl.base_T_camera;
     s.seed = 100 + static_cast<std::uint64_t>(i);
     const Cloud cloud = synthetic_scan(panel().parts, s);
-    if (std::getenv("TRUTH_INIT")) {
-      std::string m;
-      for (int k = 0; k < 16; ++k) m += std::to_string(pl.base_T_cad.matrix()(k / 4, k % 4)) + " ";
-      setenv("SEAMTRACK_LOCATE_INIT", m.c_str(), 1);
-    }
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
-    {
-      const Vec3 ev = pl.base_T_cad.linear().transpose() * (r.base_T_cad * kPanelCentre - pl.base_T_cad * kPanelCentre);
-      std::printf("  error in CAD frame [%.3f %.3f %.3f]\n", ev.x(), ev.y(), ev.z());
-    }
     std::printf("placement %2d: %s fitness %.3f rmse %.3f mm (global %.3f), centre %.3f mm, %.4f deg, "
                 "welds max %.3f mm, %zu -> %zu points, %.2f s\n",
                 i, to_string(r.status), r.fitness, r.rmse_mm, r.global_fitness, e.centre_mm, e.angle_deg,

@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <map>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,26 @@ struct ScanSpec {
 
 /// The camera-frame cloud (mm) of the scene.
 Cloud synthetic_scan(const std::vector<PartModel>& parts, const ScanSpec& spec);
+
+/// A random placement of a workpiece and of the RGB-D camera looking at it (tests, `seamtrack
+/// sim --job`): yaw over the full circle, the workpiece's centre at centre_base plus up to
+/// ±xy_mm in x and y and z in [z_lo_mm, z_hi_mm], tilt up to ±tilt about x and y; the camera
+/// aimed at the centre plus up to ±target_off_mm in x and y, from any side, cam_tilt off the
+/// vertical, dist away. Angles in radians.
+struct PlacementRange {
+  Vec3 centre_base = Vec3(800, 0, 0);
+  double xy_mm = 600, z_lo_mm = -150, z_hi_mm = 150;
+  double tilt_rad = 4 * 3.14159265358979323846 / 180;
+  double target_off_mm = 40;
+  double cam_tilt_lo_rad = 20 * 3.14159265358979323846 / 180, cam_tilt_hi_rad = 35 * 3.14159265358979323846 / 180;
+  double dist_lo_mm = 1000, dist_hi_mm = 1200;
+};
+struct Placement {
+  Transform base_T_cad = Transform::Identity();
+  Transform base_T_camera = Transform::Identity();
+};
+/// centre_cad: the workpiece's centre in the CAD frame (placed at the random point).
+Placement random_placement(std::mt19937_64& rng, const Vec3& centre_cad, const PlacementRange& range = {});
 
 /// A camera pose looking from eye at target (camera z toward target, x roughly along the
 /// cross product of up and z).

@@ -49,17 +49,18 @@ struct Scene {
 /// vertical; every part but the reference displaced by up to max_variation_mm.
 Scene random_scene(const job::Job& job, const Vec3& centre_cad, std::uint64_t seed, double max_variation_mm) {
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-3 * kDeg, 3 * kDeg), xy(-250, 250),
-      z(100, 250), off(-30, 30), cam_tilt(20 * kDeg, 35 * kDeg), dist(1000, 1200),
-      var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
+  locate::PlacementRange range;
+  range.centre_base = Vec3(700, 0, 0);
+  range.xy_mm = 250;
+  range.z_lo_mm = 100;
+  range.z_hi_mm = 250;
+  range.tilt_rad = 3 * kDeg;
+  range.target_off_mm = 30;
+  const locate::Placement pl = locate::random_placement(rng, centre_cad, range);
+  std::uniform_real_distribution<double> var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
   Scene s;
-  const Mat3 r = rot_z(yaw(rng)) * rot_y(tilt(rng)) * rot_x(tilt(rng));
-  const Vec3 t(700 + xy(rng), xy(rng), z(rng));
-  s.base_T_cad = make_transform(r, t - r * centre_cad);
-  const Vec3 target = t + Vec3(off(rng), off(rng), 0);
-  const double a = yaw(rng), c = cam_tilt(rng), d = dist(rng);
-  const Vec3 eye = target + d * Vec3(std::sin(c) * std::cos(a), std::sin(c) * std::sin(a), std::cos(c));
-  s.base_T_camera = locate::look_at(eye, target, Vec3::UnitZ());
+  s.base_T_cad = pl.base_T_cad;
+  s.base_T_camera = pl.base_T_camera;
   for (const job::Part& p : job.parts) {
     if (p.name == job.reference_part) continue;
     // Tacked a few mm off its CAD place, in the plate's plane (z stays: it stands on it).
