@@ -58,8 +58,8 @@ foreach(script IN LISTS SEAMTRACK_PROGRAM_TESTS)
   set_tests_properties(program.${name} PROPERTIES LABELS "program" TIMEOUT 120)
 endforeach()
 if(TEST program.locate)
-  # One localisation takes tens of seconds on a loaded 2-core machine (docs/localisation.md).
-  set_tests_properties(program.locate PROPERTIES TIMEOUT 600)
+  # One localisation: ~7 s single-threaded Release (measured 9 s for the whole script).
+  set_tests_properties(program.locate PROPERTIES TIMEOUT 180)
 endif()
 if(TEST program.sim_job)
   # A localisation and three welds tracked in lockstep (docs/jobs.md).

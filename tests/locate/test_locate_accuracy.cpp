@@ -19,7 +19,7 @@ using namespace seamtrack;
 using namespace seamtrack::locate;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-/// Random placements of the accuracy test (each one localisation, ~1 s in Release).
+/// Random placements of the accuracy test (each one localisation, ~11 s in Release).
 constexpr int kPlacements = 20;
 const Vec3 kPanelCentre(300, 200, 5);
 
@@ -59,8 +59,10 @@ Errors errors(const Transform& est, const Transform& truth) {
   return e;
 }
 
-// DISABLED: does not meet the figures yet (the plate's in-plane position comes out
-// 0.3–1.6 mm off, and a localisation takes ~25 s on the loaded 2-core machine). Run it with
+// DISABLED: does not meet the figures yet (docs/localisation.md): the pose is within
+// 0.42 mm / 0.05° on 19 of the 20 placements, but placement 13 is found turned 180° (refused,
+// poor_match) and 5 placements are refused because a half-hidden stiffener's own fitness is
+// below min_fitness; ~11 s per localisation (3 min 40 s for the test). Run it with
 // --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*' for the figures.
 TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
@@ -92,6 +94,8 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
               kPlacements, worst_c, worst_a, worst_w, total_s / kPlacements, worst_s);
 }
 
+// DISABLED: 2 of 3 trials within ~0.36 mm; trial 0's global alignment ends 180° off (see
+// docs/localisation.md).
 TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);

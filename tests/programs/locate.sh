@@ -7,7 +7,7 @@ bin=$1; src=$2
 if ! "$bin/seamtrack" locate --help >/dev/null 2>&1 || "$bin/seamtrack" locate --job /x --cloud /y 2>&1 | grep -q "without Open3D"; then
   echo "skipped: seamtrack built without Open3D"; exit 0
 fi
-# A localisation takes tens of seconds on a loaded 2-core machine: a longer timeout.
+# A localisation takes ~10 s single-threaded (up to ~25 s on a loaded 2-core machine).
 expect_exit_long() {
   local want=$1 name=$2; shift 2
   timeout 300 "$@" >"$out" 2>"$err"; local got=$?
@@ -37,14 +37,14 @@ assert j["status"] == "ok" or j["reason"].startswith("poor match of part"), j["r
 for k in ("pose", "fitness", "rmse_mm", "seconds", "points", "parts", "welds"): assert k in j, k
 x, y, z = j["pose"]["xyz_mm"]
 rz = j["pose"]["rpy_deg"][2]
-# CAD origin of the placement 900,150,20 with yaw 40°: within 5 mm here — NOT the issue's
-# 0.5 mm target (docs/localisation.md: the plate's in-plane position is the weak point).
-assert abs(x - 900) < 5 and abs(y - 150) < 5 and abs(z - 20) < 2, j["pose"]
-assert abs(rz - 40) < 0.5, j["pose"]
+# CAD origin of the placement 900,150,20 with yaw 40°: within the issue's 0.5 mm / 0.2°
+# (measured 0.07 mm, 0.005°: docs/localisation.md).
+assert abs(x - 900) < 0.5 and abs(y - 150) < 0.5 and abs(z - 20) < 0.5, j["pose"]
+assert abs(rz - 40) < 0.2, j["pose"]
 parts = {p["name"]: p for p in j["parts"]}
 assert set(parts) == {"plate", "stiffener_1", "stiffener_2", "stiffener_3"}, parts.keys()
 s1 = parts["stiffener_1"]["centroid_shift_mm"]
-assert abs(s1[0] - 5) < 5 and abs(s1[1] + 4) < 5, s1
+assert abs(s1[0] - 5) < 0.5 and abs(s1[1] + 4) < 0.5, s1   # measured [4.98, -4.08]
 assert len(j["welds"]) == 6
 w = j["welds"][0]
 for k in ("name", "part", "start_mm", "end_mm", "start_posture_rpy_deg", "scan_direction"): assert k in w, k
