@@ -1,15 +1,15 @@
 #pragma once
 // Workpiece localisation (MULTI §3.2.2) and assembly variations (ASSY §3, eq. 1).
 //
-// The CAD model (one mesh per part) is sampled into a dense cloud (Poisson-disk, with the
-// triangles' normals) and voxel down-sampled; the measured RGB-D cloud is filtered (pass-
-// through on the camera's Z up to Z_d, voxel grid, radius outlier removal). A global initial
-// alignment (FPFH features + RANSAC) is refined by point-to-plane ICP on the whole model,
-// then by generalised ICP on the reference part alone: that is the workpiece pose. Each other
-// part is then matched on its own (GICP seeded from the workpiece pose, on the measured
-// points near that part that the reference part does not explain), which gives its assembly
-// variation T_AV. Only the model points that face the camera take part in the ICP stages and
-// in the fitness (a thin part's far side would otherwise be matched to its near side).
+// The CAD model (one mesh per part) is sampled into a dense cloud (with the triangles'
+// normals) and voxel down-sampled; the measured RGB-D cloud is filtered (pass-through on the
+// camera's Z up to Z_d, voxel grid, background plane, radius outlier removal). A global
+// alignment (plane + principal axes hypotheses, or FPFH + RANSAC) is refined by point-to-plane
+// ICP on the whole model, then by point-to-mesh ICP (exact closest points on the mesh) of the
+// reference part alone on the camera's unfiltered points: that is the workpiece pose. Each
+// other part is then matched on its own the same way (on the measured points near that part
+// that the reference part does not explain), which gives its assembly variation T_AV. Only
+// the model points that face the camera, and that no part hides, count in the fitness.
 //
 // Open3D does the work (in src/locate/*.cpp only); this header uses Eigen types only.
 // Units: mm and radians. Nothing here throws.
