@@ -890,6 +890,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   };
 
   auto all = std::make_shared<o3g::PointCloud>();
+  const o3g::PointCloud raw_pc = to_o3d(raw);
   for (std::size_t i = 0; i < models_.size(); ++i) {
     PartResult& pr = r.parts[i];
     pr.base_T_part = poses[i];
@@ -900,7 +901,9 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     if (pr.reference)
       pr.measured_points = static_cast<std::size_t>(
           std::count_if(to_ref.begin(), to_ref.end(), [&](double x) { return x <= p.icp_final_distance_mm; }));
-    const auto ev = reg::EvaluateRegistration(*src, meas, p.icp_final_distance_mm);
+    // A part's own fit on the camera's unfiltered points near the model (the 3 mm voxel grid
+    // and the outlier filter thin out a half-hidden 10 mm bar).
+    const auto ev = reg::EvaluateRegistration(*src, raw_pc, p.icp_final_distance_mm);
     pr.fitness = ev.fitness_;
     pr.rmse_mm = ev.inlier_rmse_;
     if (pr.reason.empty()) {

@@ -61,8 +61,8 @@ Errors errors(const Transform& est, const Transform& truth) {
 
 // DISABLED: does not meet the figures yet (docs/localisation.md): the pose is within
 // 0.42 mm / 0.05° on 19 of the 20 placements, but placement 13 is found turned 180° (refused,
-// poor_match) and 5 placements are refused because a half-hidden stiffener's own fitness is
-// below min_fitness; ~11 s per localisation (3 min 40 s for the test). Run it with
+// poor_match) and 3 more are refused because a half-hidden stiffener's own fitness is below
+// min_fitness; ~9–11 s per localisation (3–4 min for the test). Run it with
 // --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*' for the figures.
 TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
