@@ -19,7 +19,7 @@ using namespace seamtrack;
 using namespace seamtrack::locate;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-/// Random placements of the accuracy test (each one localisation, ~1 s in Release).
+/// Random placements of the accuracy test (each one localisation, ~11 s in Release).
 constexpr int kPlacements = 20;
 const Vec3 kPanelCentre(300, 200, 5);
 
@@ -40,26 +40,10 @@ const Localiser& localiser() {
   return l;
 }
 
-struct Placement {
-  Transform base_T_cad;
-  Transform base_T_camera;
-};
-
 /// Random yaw over the full circle, translations of hundreds of mm, a few degrees of tilt; the
-/// camera 1.1 m from the panel, 20–35° off the vertical, from any side.
-Placement random_placement(std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-4 * kDeg, 4 * kDeg),
-      xy(-600, 600), z(-150, 150), off(-40, 40), cam_tilt(20 * kDeg, 35 * kDeg), dist(1000, 1200);
-  Placement p;
-  const Mat3 r = rot_z(yaw(rng)) * rot_y(tilt(rng)) * rot_x(tilt(rng));
-  const Vec3 t(800 + xy(rng), xy(rng), z(rng));
-  p.base_T_cad = make_transform(r, t - r * kPanelCentre);
-  const Vec3 target = t + Vec3(off(rng), off(rng), 0);
-  const double a = yaw(rng), c = cam_tilt(rng), d = dist(rng);
-  const Vec3 eye = target + d * Vec3(std::sin(c) * std::cos(a), std::sin(c) * std::sin(a), std::cos(c));
-  p.base_T_camera = look_at(eye, target, Vec3::UnitZ());
-  return p;
-}
+/// camera 1.0–1.2 m from the panel, 20–35° off the vertical, from any side (the defaults of
+/// PlacementRange).
+Placement random_placement(std::mt19937_64& rng) { return locate::random_placement(rng, kPanelCentre); }
 
 struct Errors {
   double centre_mm, angle_deg, weld_max_mm;
@@ -75,8 +59,10 @@ Errors errors(const Transform& est, const Transform& truth) {
   return e;
 }
 
-// DISABLED: does not meet the figures yet (the plate's in-plane position comes out
-// 0.3–1.6 mm off, and a localisation takes ~25 s on the loaded 2-core machine). Run it with
+// DISABLED: does not meet the figures yet (docs/localisation.md): the pose is within
+// 0.42 mm / 0.05° on 19 of the 20 placements, but placement 13 is found turned 180° (refused,
+// poor_match) and 3 more are refused because a half-hidden stiffener's own fitness is below
+// min_fitness; ~9–11 s per localisation (3–4 min for the test). Run it with
 // --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*' for the figures.
 TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
@@ -108,6 +94,8 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
               kPlacements, worst_c, worst_a, worst_w, total_s / kPlacements, worst_s);
 }
 
+// DISABLED: 2 of 3 trials within ~0.36 mm; trial 0's global alignment ends 180° off (see
+// docs/localisation.md).
 TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);
