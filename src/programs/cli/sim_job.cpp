@@ -134,10 +134,18 @@ int run_sim_job(const SimJobArgs& a) {
     if (pr.reference) continue;
     const auto v = scene.variations.find(pr.name);
     const Transform tv = v == scene.variations.end() ? Transform::Identity() : v->second;
+    // Both as the shift of the part's centre (the variation turns the part a little too, so
+    // its translation alone is not the centre's shift): the mean of its mesh's vertices.
+    Vec3 centre = Vec3::Zero();
+    for (const locate::PartModel& pm : loc.parts())
+      if (pm.name == pr.name && !pm.mesh.vertices.empty()) {
+        for (const Vec3& x : pm.mesh.vertices) centre += x;
+        centre /= static_cast<double>(pm.mesh.vertices.size());
+      }
     nlohmann::ordered_json pj;
     pj["name"] = pr.name;
-    pj["found_shift_mm"] = vec(pr.centroid_shift_mm);
-    pj["true_shift_mm"] = vec(tv.translation());
+    pj["found_shift_mm"] = pr.ok ? vec(pr.centroid_shift_mm) : nlohmann::ordered_json(nullptr);
+    pj["true_shift_mm"] = vec(tv * centre - centre);
     pj["ok"] = pr.ok;
     parts.push_back(pj);
   }
