@@ -87,17 +87,12 @@ TEST(TrajPostureChange, AnglesSwitchSmoothlyAroundTheChangePoint) {
   EXPECT_DOUBLE_EQ(torch_angles_at(a, b, 100, 100, 0).work_rad, b.work_rad);
 }
 
-TEST(TrajPostureChange, ThePathBuilderChangesTheTorchAnglesAtXm) {
-  // A straight fillet-like seam along +X, the torch changing from a 10 deg push to a 20 deg
-  // drag with a 30 deg work angle at 60 mm of path.
-  PathBuilderConfig cfg;
-  cfg.torch = TorchAngles{10 * kDeg, 0, 12};
-  cfg.torch_after = TorchAngles{-20 * kDeg, 30 * kDeg, 12};
-  cfg.change_at_mm = 60;
-  cfg.change_blend_mm = 10;
+/// The path built from a straight fillet-like seam along +X measured from x = from to x = to
+/// mm, one point per mm.
+std::vector<PathPoint> straight_path(const PathBuilderConfig& cfg, int from, int to) {
   PathBuilder b(cfg);
   std::vector<PathPoint> out;
-  for (int i = 0; i <= 150; ++i) {
+  for (int i = from; i <= to; ++i) {
     SeamPoint sp;
     sp.t_s = i * 0.1;
     sp.p_mm = Vec3(i * 1.0, 0, 0);
@@ -108,6 +103,18 @@ TEST(TrajPostureChange, ThePathBuilderChangesTheTorchAnglesAtXm) {
   }
   b.flush();
   for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  return out;
+}
+
+TEST(TrajPostureChange, ThePathBuilderChangesTheTorchAnglesAtXm) {
+  // A straight fillet-like seam along +X, the torch changing from a 10 deg push to a 20 deg
+  // drag with a 30 deg work angle at 60 mm of path.
+  PathBuilderConfig cfg;
+  cfg.torch = TorchAngles{10 * kDeg, 0, 12};
+  cfg.torch_after = TorchAngles{-20 * kDeg, 30 * kDeg, 12};
+  cfg.change_at_mm = 60;
+  cfg.change_blend_mm = 10;
+  const std::vector<PathPoint> out = straight_path(cfg, 0, 150);
   ASSERT_GT(out.size(), 100u);
   for (const PathPoint& pp : out) {
     const double s = pp.s_mm;
@@ -134,19 +141,7 @@ TEST(TrajPostureChange, AtAPointWhereverThePathBegan) {
   cfg.torch_after = TorchAngles{-20 * kDeg, 30 * kDeg, 12};
   cfg.change_point_mm = Vec3(60, 0, 0);
   cfg.change_blend_mm = 10;
-  PathBuilder b(cfg);
-  std::vector<PathPoint> out;
-  for (int i = 7; i <= 150; ++i) {
-    SeamPoint sp;
-    sp.t_s = i * 0.1;
-    sp.p_mm = Vec3(i * 1.0, 0, 0);
-    sp.side_l = Vec3(0, 1, 1);
-    sp.side_r = Vec3(0, -1, 1);
-    b.push(sp);
-    for (PathPoint pp; b.pop(pp);) out.push_back(pp);
-  }
-  b.flush();
-  for (PathPoint pp; b.pop(pp);) out.push_back(pp);
+  const std::vector<PathPoint> out = straight_path(cfg, 7, 150);
   ASSERT_GT(out.size(), 100u);
   const double s0 = out.front().path.translation().x();  // where the path began
   for (const PathPoint& pp : out) {
