@@ -215,9 +215,7 @@ void SimCell::render_at(const Transform& base_T_tool, std::uint64_t frame_index,
   if (!others_.empty()) {
     // Where the laser plane cuts the tool's X axis (the tool point when it does not).
     const Vec3 o = base_T_tool.translation(), u = base_T_tool.linear().col(0);
-    const double nu = plane.normal.dot(u);
-    const double t = std::abs(nu) > 1e-9 ? -plane.signed_distance_mm(o) / nu : 0.0;
-    const Vec3 laser = std::isfinite(t) ? Vec3(o + t * u) : o;
+    const Vec3 laser = o + plane.line_parameter(o, u).value_or(0.0) * u;
     double best = std::numeric_limits<double>::infinity();
     for (std::size_t j = 0; j < workpiece_count(); ++j) {
       const SeamCurve& c = workpiece(j).curve();

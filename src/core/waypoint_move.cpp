@@ -49,6 +49,7 @@ bool WaypointMove::start(std::span<const Transform> waypoints) noexcept {
   buffer_.clear();
   settles_ = 0;
   rest_ = 0;
+  stale_ = 0;
   have_last_ = false;
   if (waypoints.empty() || waypoints.size() > buffer_.capacity()) {
     status_ = MoveStatus::failed;
@@ -98,6 +99,17 @@ MoveStatus WaypointMove::step(const Transform& tool, double tool_t_s, double now
     return status_;
   }
   out = c.twist;
+  if (c.status == MotionStatus::stale_state) {
+    // An old pose says nothing of where the tool is: never at rest or in position on it.
+    // The law decelerates; a state that stays stale fails the move.
+    rest_ = 0;
+    if (++stale_ >= cfg_.rest_cycles) {
+      status_ = MoveStatus::failed;
+      fail_reason_ = c.status;
+    }
+    return status_;
+  }
+  stale_ = 0;
   const Vec3 p = tool.translation();
   const bool still = have_last_ && (p - last_p_).norm() < cfg_.rest_motion_mm;
   last_p_ = p;

@@ -19,11 +19,9 @@ namespace seamtrack::runtime {
 std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
   // The laser plane in the tool frame, cut with the line y = 0, z = standoff (the tool's X
   // axis at standoff 0).
+  if (!std::isfinite(standoff_mm)) return std::nullopt;
   const LaserPlane p = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
-  if (std::abs(p.normal.x()) < 1e-9 || !std::isfinite(standoff_mm)) return std::nullopt;
-  const double x = -(p.d_mm + p.normal.z() * standoff_mm) / p.normal.x();
-  if (!std::isfinite(x)) return std::nullopt;
-  return x;
+  return p.line_parameter(Vec3(0, 0, standoff_mm), Vec3::UnitX());
 }
 
 Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm) {
@@ -50,31 +48,98 @@ struct SearchOutcome {
   Vec3 start_mm = Vec3::Zero();
 };
 
+/// The seam line p(x) = a + b x fitted by least squares per coordinate to seam points
+/// measured at scan positions x; at_zero() is the intercept a (none below 3 points).
+class SeamLineFit {
+public:
+  void add(double x, const Vec3& p) {
+    n_ += 1;
+    sx_ += x;
+    sxx_ += x * x;
+    sy_ += p;
+    sxy_ += x * p;
+  }
+  std::optional<Vec3> at_zero() const {
+    const double det = n_ * sxx_ - sx_ * sx_;
+    if (n_ < 3 || std::abs(det) < 1e-9) return std::nullopt;
+    return Vec3((sxx_ * sy_ - sx_ * sxy_) / det);
+  }
+
+private:
+  double n_ = 0, sx_ = 0, sxx_ = 0;
+  Vec3 sy_ = Vec3::Zero(), sxy_ = Vec3::Zero();
+};
+
+/// The search's camera: a frame rendered by the simulated cell at a tool pose (the hint: the
+/// seam nearest the laser's point on the tool's X axis) and extracted as the pipeline does.
+class SearchCamera {
+public:
+  SearchCamera(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld)
+      : simcell_(simcell),
+        laser_in_tool_(laser_point_in_tool(cell, weld)),
+        ex_(to_extract_joint(weld.truth.joint), cell.camera.width_px, cell.camera.height_px, extractor_params(cell),
+            cell.calibration.sensor_model()),
+        img_(cell.camera.width_px, cell.camera.height_px) {}
+
+  const extract::ExtractResult& shoot(const Transform& base_T_tool) {
+    sim::FrameTruth truth;
+    simcell_.render_at(base_T_tool, frame_index_++,
+                       simcell_.workpiece().curve().closest_arc_length(base_T_tool * laser_in_tool_), img_, truth);
+    ++frames_;
+    return ex_.process(GrayView{img_.data(), img_.width, img_.height, img_.stride});
+  }
+  const Vec3& laser_in_tool() const { return laser_in_tool_; }
+  int frames() const { return frames_; }
+
+private:
+  sim::SimCell& simcell_;
+  Vec3 laser_in_tool_;
+  extract::Extractor ex_;
+  hal::Image8 img_;
+  std::uint64_t frame_index_ = 0;
+  int frames_ = 0;
+};
+
+/// The cell's simulated robot (dead time, lag, noise, limits) on a manual clock from `from`,
+/// driven by a WaypointMove one control cycle at a time.
+class SimArm {
+public:
+  SimArm(const config::CellConfig& cell, std::uint64_t seed, const Transform& from)
+      : clock_(0), robot_(sim::SimRobotParams::from_config(cell.robot, seed), clock_, no_faults_, from) {}
+  bool connect() { return static_cast<bool>(robot_.connect()); }
+  /// Advances to t; when a robot state is in, records it (if `poses`), steps the move and
+  /// sends its command. False when no state was in.
+  bool step(WaypointMove& move, double t, PoseHistory* poses = nullptr) {
+    clock_.advance_to(t);
+    hal::RobotState rs;
+    if (!robot_.latest_state(rs)) return false;
+    if (poses) poses->push({rs.t_s, rs.base_T_tool});
+    Twist cmd;
+    move.step(rs.base_T_tool, rs.t_s, t, cmd);
+    robot_.send_twist(hal::Twist{cmd.linear_mm_s, cmd.angular_rad_s}, t);
+    return true;
+  }
+  Transform true_pose() const { return robot_.true_pose_now(); }
+
+private:
+  hal::ManualClock clock_;
+  const sim::FaultSchedule no_faults_;
+  sim::SimRobot robot_;
+};
+
 /// One scan along Gamma from `origin` + s0 * Gamma, one rendered and extracted frame per step.
-SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
-                   const StartSearchConfig& cfg, const Transform& origin, double s0, double step_mm,
-                   double& start_s, std::uint64_t& frame_index) {
+SearchOutcome scan(SearchCamera& camera, const SimJobWeld& weld, const StartSearchConfig& cfg,
+                   const Transform& origin, double s0, double step_mm, double& start_s) {
   SearchOutcome out;
   const Vec3 gamma = weld.scan_direction.normalized();
-  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
-  const auto& curve = simcell.workpiece().curve();
-  const int w = cell.camera.width_px, h = cell.camera.height_px;
-  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
-                        cell.calibration.sensor_model());
-  hal::Image8 img(w, h);
   StartPointSearch search(cfg);
-
   const int max_frames = static_cast<int>(std::ceil(4.0 * cfg.max_travel_mm / step_mm)) +
                          4 * (cfg.confirm_samples + cfg.max_invalid_samples);
   double s = s0;
   while (search.direction() != 0 && out.frames < max_frames) {
     Transform pose = origin;
     pose.translation() += s * gamma;
-    const Vec3 laser = pose * laser_in_tool;
-    const double hint = curve.closest_arc_length(laser);
-    sim::FrameTruth truth;
-    simcell.render_at(pose, frame_index++, hint, img, truth);
-    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const extract::ExtractResult& r = camera.shoot(pose);
     // No stripe at all is a reading too: length 0 (before the plates begin).
     search.update(s, true, static_cast<double>(r.features.total_length_px));
     ++out.frames;
@@ -89,39 +154,19 @@ SearchOutcome scan(const config::CellConfig& cell, sim::SimCell& simcell, const 
 /// The seam where the laser stood at s_star: measured past the crossing, where the whole
 /// stripe is on the plates (a frame right at the plates' edge shows a part of it, and its seam
 /// point can be far off), as a line fitted to the seam points over s and evaluated at s_star.
-std::optional<Vec3> seam_point_at(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
-                                  const Transform& origin, double s_star, double direction,
-                                  std::uint64_t& frame_index, int& frames) {
+std::optional<Vec3> seam_point_at(const config::CellConfig& cell, SearchCamera& camera, const SimJobWeld& weld,
+                                  const Transform& origin, double s_star, double direction) {
   const Vec3 gamma = weld.scan_direction.normalized();
-  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
-  const int w = cell.camera.width_px, h = cell.camera.height_px;
-  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
-                        cell.calibration.sensor_model());
-  hal::Image8 img(w, h);
-  // Least squares p(s) = a + b (s - s_star) per coordinate.
-  double n = 0, sx = 0, sxx = 0;
-  Vec3 sy = Vec3::Zero(), sxy = Vec3::Zero();
+  SeamLineFit fit;
   for (double d = 2.0; d <= 6.0 + 1e-9; d += 0.5) {
     const double s = s_star + direction * d;
     Transform pose = origin;
     pose.translation() += s * gamma;
-    sim::FrameTruth truth;
-    simcell.render_at(pose, frame_index++, simcell.workpiece().curve().closest_arc_length(pose * laser_in_tool), img,
-                      truth);
-    ++frames;
-    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const extract::ExtractResult& r = camera.shoot(pose);
     if (!r.valid || !r.has_3d) continue;
-    const Vec3 p = pose * (cell.calibration.tool_T_camera * r.seam_cam_mm);
-    const double x = s - s_star;
-    n += 1;
-    sx += x;
-    sxx += x * x;
-    sy += p;
-    sxy += x * p;
+    fit.add(s - s_star, pose * (cell.calibration.tool_T_camera * r.seam_cam_mm));
   }
-  const double det = n * sxx - sx * sx;
-  if (n < 3 || std::abs(det) < 1e-9) return std::nullopt;
-  return Vec3((sxx * sy - sx * sxy) / det);  // the intercept a: p at s_star
+  return fit.at_zero();
 }
 
 /// Step 2, in closed loop: the robot (the cell's model, from the scan pose) moves along
@@ -135,20 +180,14 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
   SearchOutcome out;
   const Vec3 gamma = weld.scan_direction.normalized();
   const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm, standoff_mm(cell, weld));
-  const Vec3 laser_in_tool = laser_point_in_tool(cell, weld);
-  const int w = cell.camera.width_px, h = cell.camera.height_px;
-  extract::Extractor ex(to_extract_joint(weld.truth.joint), w, h, extractor_params(cell),
-                        cell.calibration.sensor_model());
-  hal::Image8 img(w, h);
+  SearchCamera camera(cell, simcell, weld);
   StartPointSearch search(opt.search);
   const VelocityLawConfig law = PipelineConfig::from_cell(cell).law;
   WaypointMoveConfig mc;
   mc.speed_mm_s = opt.search_speed_mm_s;
   WaypointMove move(law, mc, 1);
-  hal::ManualClock clock{0};
-  const sim::FaultSchedule no_faults;
-  sim::SimRobot robot(sim::SimRobotParams::from_config(cell.robot, opt.seed), clock, no_faults, origin);
-  if (!robot.connect()) return out;
+  SimArm arm(cell, opt.seed, origin);
+  if (!arm.connect()) return out;
   PoseHistory poses(64);
   const double dt = 1.0 / law.control_rate_hz, frame_dt = 1.0 / cell.camera.frame_rate_hz;
   const double range = opt.search.max_travel_mm + 8.0;  // the scan's ends; past the crossing for the fit
@@ -159,37 +198,20 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
   };
   int dir = search.direction();
   head_to(dir * range);
-  // The seam line past the crossing: p(s) = a + b (s - s_star), least squares.
-  double n = 0, sx = 0, sxx = 0, s_star = 0;
-  Vec3 sy = Vec3::Zero(), sxy = Vec3::Zero();
+  SeamLineFit fit;  // the seam line past the crossing, over x = s - s_star
+  double s_star = 0;
   bool found = false;
   const double limit_s = 4 * (2 * range) / std::min(opt.search_speed_mm_s, law.max_speed_mm_s) + 10;
-  std::uint64_t frame_index = 0;
   double next_frame = frame_dt;
   for (double t = dt; t < limit_s; t += dt) {
-    clock.advance_to(t);
-    hal::RobotState rs;
-    if (robot.latest_state(rs)) {
-      poses.push({rs.t_s, rs.base_T_tool});
-      Twist cmd;
-      move.step(rs.base_T_tool, rs.t_s, t, cmd);
-      hal::Twist tw;
-      tw.linear_mm_s = cmd.linear_mm_s;
-      tw.angular_rad_s = cmd.angular_rad_s;
-      robot.send_twist(tw, t);
-    }
+    arm.step(move, t, &poses);
     if (t + 1e-12 < next_frame) continue;
     // A frame now (the first control cycle at or after its time): exposed at the true pose,
     // placed with the measured pose interpolated to its time stamp.
     next_frame += frame_dt;
     const std::optional<Transform> measured = poses.pose_at(t, 0.03);
     if (!measured) continue;
-    const Transform truth_pose = robot.true_pose_now();
-    sim::FrameTruth truth;
-    simcell.render_at(truth_pose, frame_index++,
-                      simcell.workpiece().curve().closest_arc_length(truth_pose * laser_in_tool), img, truth);
-    ++out.frames;
-    const extract::ExtractResult& r = ex.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const extract::ExtractResult& r = camera.shoot(arm.true_pose());
     const double s = (measured->translation() - origin.translation()).dot(gamma);
     if (!found) {
       search.update(s, true, static_cast<double>(r.features.total_length_px));
@@ -199,6 +221,7 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
         head_to(s_star + 6.5);  // on past the crossing for the seam line, then stop
       } else if (search.direction() == 0) {
         out.status = search.status();
+        out.frames = camera.frames();
         return out;
       } else if (search.direction() != dir) {
         dir = search.direction();
@@ -207,16 +230,11 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
       continue;
     }
     const double x = s - s_star;
-    if (x >= 2.0 && x <= 6.0 && r.valid && r.has_3d) {
-      const Vec3 p = *measured * (cell.calibration.tool_T_camera * r.seam_cam_mm);
-      n += 1;
-      sx += x;
-      sxx += x * x;
-      sy += p;
-      sxy += x * p;
-    }
+    if (x >= 2.0 && x <= 6.0 && r.valid && r.has_3d)
+      fit.add(x, *measured * (cell.calibration.tool_T_camera * r.seam_cam_mm));
     if (x > 6.0 || move.status() == MoveStatus::arrived) break;
   }
+  out.frames = camera.frames();
   if (!found) {
     out.status = search.status() == StartSearchStatus::found ? StartSearchStatus::not_found : search.status();
     if (out.status == StartSearchStatus::forward || out.status == StartSearchStatus::backward)
@@ -224,13 +242,12 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
     return out;
   }
   out.status = StartSearchStatus::found;
-  const double det = n * sxx - sx * sx;
-  if (n >= 3 && std::abs(det) > 1e-9) {
-    out.start_mm = (sxx * sy - sx * sxy) / det;
+  if (const auto p = fit.at_zero()) {
+    out.start_mm = *p;
   } else {
     Transform pose = origin;
     pose.translation() += s_star * gamma;
-    out.start_mm = pose * laser_in_tool;
+    out.start_mm = pose * camera.laser_in_tool();
   }
   return out;
 }
@@ -240,27 +257,27 @@ SearchOutcome search_start_closed_loop(const config::CellConfig& cell, sim::SimC
 SearchOutcome search_start(const config::CellConfig& cell, sim::SimCell& simcell, const SimJobWeld& weld,
                            const SimJobOptions& opt) {
   const Transform origin = scan_pose(cell, weld.start_posture, weld.planned_start_mm, standoff_mm(cell, weld));
-  std::uint64_t frame = 0;
+  SearchCamera camera(cell, simcell, weld);
   double s_coarse = 0;
-  SearchOutcome coarse = scan(cell, simcell, weld, opt.search, origin, 0.0, opt.search_step_mm, s_coarse, frame);
+  SearchOutcome coarse = scan(camera, weld, opt.search, origin, 0.0, opt.search_step_mm, s_coarse);
   if (coarse.status != StartSearchStatus::found) return coarse;
   StartSearchConfig fine_cfg = opt.search;
   fine_cfg.max_travel_mm = 3 * opt.search_step_mm;
   double s_fine = 0;
-  SearchOutcome fine = scan(cell, simcell, weld, fine_cfg, origin, s_coarse - 1.5 * opt.search_step_mm,
-                            0.1 * opt.search_step_mm, s_fine, frame);
+  SearchOutcome fine =
+      scan(camera, weld, fine_cfg, origin, s_coarse - 1.5 * opt.search_step_mm, 0.1 * opt.search_step_mm, s_fine);
   SearchOutcome out = fine.status == StartSearchStatus::found ? fine : coarse;
   const double s_star = fine.status == StartSearchStatus::found ? s_fine : s_coarse;
-  out.frames = coarse.frames + fine.frames;
   // The weld lies ahead along +Gamma from its start, whichever way the scan found it.
-  if (const auto p = seam_point_at(cell, simcell, weld, origin, s_star, 1.0, frame, out.frames)) {
+  if (const auto p = seam_point_at(cell, camera, weld, origin, s_star, 1.0)) {
     out.start_mm = *p;
   } else {
     // No seam measured past it: the laser's point on the tool's X axis at the crossing.
     Transform pose = origin;
     pose.translation() += s_star * weld.scan_direction.normalized();
-    out.start_mm = pose * laser_point_in_tool(cell, weld);
+    out.start_mm = pose * camera.laser_in_tool();
   }
+  out.frames = camera.frames();
   return out;
 }
 
@@ -278,10 +295,8 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
   mc.speed_mm_s = opt.transit_speed_mm_s;
   WaypointMove move(law, mc, waypoints.size());
   if (!move.start(waypoints)) return f;
-  hal::ManualClock clock{0};
-  const sim::FaultSchedule no_faults;
-  sim::SimRobot robot(sim::SimRobotParams::from_config(cell.robot, opt.seed), clock, no_faults, from);
-  if (!robot.connect()) return f;
+  SimArm arm(cell, opt.seed, from);
+  if (!arm.connect()) return f;
   const double dt = 1.0 / law.control_rate_hz;
   double path = 0;
   for (std::size_t k = 1; k < waypoints.size(); ++k)
@@ -301,16 +316,9 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
   MoveStatus st = move.status();
   while (t < limit_s && (st == MoveStatus::moving || st == MoveStatus::settling)) {
     t += dt;
-    clock.advance_to(t);
-    hal::RobotState rs;
-    if (!robot.latest_state(rs)) continue;
-    Twist cmd;
-    st = move.step(rs.base_T_tool, rs.t_s, t, cmd);
-    hal::Twist tw;
-    tw.linear_mm_s = cmd.linear_mm_s;
-    tw.angular_rad_s = cmd.angular_rad_s;
-    robot.send_twist(tw, t);
-    const Vec3 p = robot.true_pose_now().translation();
+    if (!arm.step(move, t)) continue;
+    st = move.status();
+    const Vec3 p = arm.true_pose().translation();
     f.path_mm += (p - last).norm();
     f.max_speed_mm_s = std::max(f.max_speed_mm_s, (p - last).norm() / dt);
     last = p;
@@ -319,7 +327,7 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
     if (move.remaining() > 0 && k > 0 && high[k - 1] && high[k])
       f.min_clearance_mm = std::min(f.min_clearance_mm, transit_height_mm(p, opt.transit));
   }
-  const Transform end = robot.true_pose_now();
+  const Transform end = arm.true_pose();
   f.time_s = t;
   f.settles = move.settles();
   f.final_error_mm = (end.translation() - waypoints.back().translation()).norm();

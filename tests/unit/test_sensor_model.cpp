@@ -219,3 +219,18 @@ TEST(SensorModel, CameraToBaseChainsHandEyeAndRobotPose) {
   ASSERT_TRUE(tb.ok());
   EXPECT_TRUE(tb.p.isApprox(s.camera_to_base(s.pixel_to_camera(uv).p, base_T_tool), 1e-12));
 }
+
+TEST(SensorModel, LaserPlaneCutsALine) {
+  // The plane x + z = 10 (normalised): the line (0, 3, 0) + t (1, 0, 0) cuts it at t = 10,
+  // with the direction's length as the unit; a line inside a parallel plane has no cut.
+  const auto p = LaserPlane::from_coefficients(1, 0, 1, -10);
+  ASSERT_TRUE(p.has_value());
+  const auto t = p->line_parameter(Vec3(0, 3, 0), Vec3(1, 0, 0));
+  ASSERT_TRUE(t.has_value());
+  EXPECT_NEAR(*t, 10, 1e-12);
+  EXPECT_NEAR(*p->line_parameter(Vec3(0, 3, 0), Vec3(2, 0, 0)), 5, 1e-12);
+  EXPECT_NEAR(p->signed_distance_mm(Vec3(0, 3, 0) + *t * Vec3(1, 0, 0)), 0, 1e-12);
+  EXPECT_FALSE(p->line_parameter(Vec3(0, 0, 0), Vec3(1, 0, -1)).has_value());
+  EXPECT_FALSE(p->line_parameter(Vec3(0, 0, 0), Vec3(0, 0, 0)).has_value());
+  EXPECT_FALSE(p->line_parameter(Vec3(0, 0, 0), Vec3(std::nan(""), 0, 0)).has_value());
+}

@@ -156,3 +156,39 @@ TEST(TrajWaypointMove, BadInputIsRefused) {
   cfg.rest_cycles = 0;
   EXPECT_THROW(WaypointMove(law, cfg), std::invalid_argument);
 }
+
+TEST(TrajWaypointMove, AStaleMeasuredPoseIsNeverInPositionAndFailsTheMove) {
+  // The measured pose stops coming (its time stamp frozen) while the tool sits on the goal:
+  // the move must not call it arrived on the old pose; it decelerates and fails after
+  // rest_cycles stale cycles, fail_reason stale_state. A fresh pose before that resumes it.
+  const VelocityLawConfig law = cell_law();
+  const WaypointMoveConfig cfg;
+  WaypointMove m(law, cfg);
+  const Transform goal = make_transform(Mat3::Identity(), Vec3(0.05, 0, 0));
+  ASSERT_TRUE(m.start(std::vector<Transform>{goal}));
+  const double dt = 1.0 / law.control_rate_hz;
+  Twist c;
+  double t = dt;
+  // Fresh for a few cycles, then frozen at t_frozen.
+  for (; t < 5 * dt; t += dt) m.step(goal, t, t, c);
+  const double t_frozen = t;
+  int stale_cycles = 0;
+  MoveStatus st = MoveStatus::moving;
+  for (int k = 0; k < 10 * cfg.rest_cycles && st != MoveStatus::failed; ++k, t += dt) {
+    st = m.step(goal, t_frozen, t, c);
+    EXPECT_NE(st, MoveStatus::arrived) << "arrived on a stale pose at cycle " << k;
+    EXPECT_TRUE(c.linear_mm_s.allFinite());
+    if (t - t_frozen > law.max_state_age_s) ++stale_cycles;
+  }
+  EXPECT_EQ(st, MoveStatus::failed);
+  EXPECT_EQ(m.fail_reason(), MotionStatus::stale_state);
+  EXPECT_NEAR(stale_cycles, cfg.rest_cycles, 1);
+
+  // A pose that is stale for fewer cycles does not fail the move; once fresh it arrives.
+  ASSERT_TRUE(m.start(std::vector<Transform>{goal}));
+  t = dt;
+  for (int k = 0; k < cfg.rest_cycles - 5; ++k, t += dt) m.step(goal, 0, t, c);
+  EXPECT_EQ(m.status(), MoveStatus::moving);
+  for (int k = 0; k < 4 * cfg.rest_cycles && st != MoveStatus::arrived; ++k, t += dt) st = m.step(goal, t, t, c);
+  EXPECT_EQ(st, MoveStatus::arrived);
+}

@@ -2,6 +2,7 @@
 // Laser-plane triangulation and the camera -> tool -> base chain (MULTI eq. 2-6).
 #include "seamtrack/core/camera_model.hpp"
 
+#include <cmath>
 #include <optional>
 
 namespace seamtrack {
@@ -14,6 +15,15 @@ struct LaserPlane {
 
   static std::optional<LaserPlane> from_coefficients(double a, double b, double c, double d);
   double signed_distance_mm(const Vec3& p) const { return normal.dot(p) + d_mm; }
+  /// Where the line origin + t * direction cuts the plane: t (in units of |direction|), none
+  /// when the line runs parallel to it (|n . direction| < 1e-9) or the result is not finite.
+  std::optional<double> line_parameter(const Vec3& origin, const Vec3& direction) const {
+    const double nu = normal.dot(direction);
+    if (!(std::abs(nu) >= 1e-9)) return std::nullopt;
+    const double t = -signed_distance_mm(origin) / nu;
+    if (!std::isfinite(t)) return std::nullopt;
+    return t;
+  }
 };
 
 enum class TriangulationStatus {

@@ -37,7 +37,8 @@ enum class MoveStatus : std::uint8_t {
   moving,    // flying the waypoints
   settling,  // at rest but not in position: flying the last waypoint again
   arrived,   // at rest within in_position of the last waypoint
-  failed,    // not in position after max_settles, or the law's input was invalid / stale
+  failed,    // not in position after max_settles, the law's input invalid, or the measured
+             // pose stale for rest_cycles cycles in a row (fail_reason says which)
 };
 const char* to_string(MoveStatus s);
 
@@ -62,7 +63,8 @@ class WaypointMove {
   /// The last waypoint (Identity before the first start()).
   const Transform& goal() const noexcept { return goal_; }
   /// Why it failed: the law's status on the failing cycle (buffer_dry: not in position
-  /// after max_settles).
+  /// after max_settles; stale_state: no fresh measured pose for rest_cycles cycles, the law
+  /// decelerating meanwhile).
   MotionStatus fail_reason() const noexcept { return fail_reason_; }
 
  private:
@@ -78,6 +80,7 @@ class WaypointMove {
   MotionStatus fail_reason_ = MotionStatus::buffer_dry;
   int settles_ = 0;
   int rest_ = 0;
+  int stale_ = 0;  // control cycles in a row on a stale measured pose
   bool have_last_ = false;
   Vec3 last_p_ = Vec3::Zero();
 };

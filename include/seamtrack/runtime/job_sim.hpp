@@ -4,9 +4,10 @@
 //   1. the start posture and the scan pose: the torch backed off so the laser line, which
 //      stands look_ahead ahead of the torch, falls on the planned start x0, the tool point
 //      the weld's pitch off the seam;
-//   2. the exact start (Fig. 11): the tool steps along the scan direction Gamma, frame by
-//      frame rendered and extracted, until the stripe's length passes the threshold
-//      (StartPointSearch); the start is the measured seam point carried back to the crossing;
+//   2. the exact start (Fig. 11): the robot moves along the scan direction Gamma, frames
+//      rendered and extracted at the camera's rate, until the stripe's length passes the
+//      threshold (StartPointSearch); the start is the seam line measured past the crossing,
+//      carried back to it (or step and shoot: closed_loop_search = false);
 //   3. tracking, arc on, from there to the end: the closed-loop run of the real pipeline
 //      (run_sim) with the torch where the search left it (the search's error included);
 //      arc off at the end;
@@ -16,9 +17,10 @@
 // Each weld is tracked in a simulated cell of its own whose first workpiece is that weld and
 // whose more_workpieces are the job's other welds: the camera sees one joint at a time, the
 // one nearest its laser line.
-// The search is kinematic (the tool is put at each pose, step and shoot); the transit is
-// flown in closed loop (simulated robot, velocity law); tracking runs the pipeline's threads
-// in lockstep against the simulated robot. Not a real-time path.
+// The search and the transit are flown in closed loop (the cell's simulated robot, the
+// velocity law under a WaypointMove) on a manual clock; tracking runs the pipeline's threads
+// in lockstep against the simulated robot. No supervisor watches the search or the transit
+// (the daemon's job runner will). Not a real-time path.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/runtime/sim_run.hpp"
