@@ -318,7 +318,7 @@ class Daemon {
     spdlog::warn("flight recorder: the last {} supervisor cycles (t_s phase arc frame_age_ms invalid_in_a_row "
                  "buffer tool_mm[3] deviation_mm deviation_deg cmd_mm_s cmd_deg_s state_age_ms fault)",
                  rec.size());
-    static const char* phases[] = {"idle", "approach", "tracking", "finishing", "finished", "fault"};
+    static const char* phases[] = {"idle", "approach", "tracking", "finishing", "finished", "fault", "moving"};
     std::size_t n = 0;
     for (const FlightRecord& r : rec) {
       spdlog::warn("flight {:.4f} {} {} {:.1f} {} {} {:.3f} {:.3f} {:.3f} {:.4f} {:.3f} {:.3f} {:.3f} {:.1f} {}", r.t_s,

@@ -39,6 +39,7 @@ const char* to_string(PipelineState s) {
     case PipelineState::finishing: return "FINISHING";
     case PipelineState::finished: return "FINISHED";
     case PipelineState::fault: return "FAULT";
+    case PipelineState::moving: return "MOVING";
   }
   return "?";
 }
@@ -52,6 +53,7 @@ const char* to_string(PipelineFault f) {
     case PipelineFault::seam_lost: return "seam_lost";
     case PipelineFault::rt_setup_failed: return "rt_setup_failed";
     case PipelineFault::safety_stop: return "safety_stop";
+    case PipelineFault::move_failed: return "move_failed";
   }
   return "?";
 }
@@ -251,7 +253,13 @@ MotionStage::MotionStage(const PipelineConfig& cfg)
       approach_max_mm_(cfg.approach_max_mm),
       dry_fault_s_(cfg.dry_fault_s),
       state_timeout_s_(cfg.law.max_state_age_s),
-      max_path_age_s_(max_path_age_s(cfg)) {}
+      max_path_age_s_(max_path_age_s(cfg)) {
+  if (!cfg.move_waypoints.empty()) {
+    move_.emplace(cfg.law, cfg.move, cfg.move_waypoints.size());
+    if (!move_->start(cfg.move_waypoints)) throw std::invalid_argument("pipeline: a move waypoint is not finite");
+    state_ = PipelineState::moving;
+  }
+}
 
 Twist MotionStage::guard(const Twist& want_in) noexcept {
   Twist want = finite(want_in) ? want_in : Twist{};
@@ -295,6 +303,7 @@ Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<Path
       end_seen_ = true;
       continue;
     }
+    if (move_) continue;  // a move follows its waypoints, not the seam
     if (buffer_.push(m.point) == BufferPush::ok) {
       ++pushed;
     } else {
@@ -317,6 +326,15 @@ Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<Path
     if (!have_start_) {
       start_mm_ = tool.translation();
       have_start_ = true;
+    }
+    if (state_ == PipelineState::moving) {
+      Twist want;
+      const MoveStatus ms = move_->step(tool, st->t_s, now_s, want);
+      s.status = ms == MoveStatus::moving || ms == MoveStatus::settling ? MotionStatus::tracking
+                                                                         : move_->fail_reason();
+      out = guard(want);
+      if (ms == MoveStatus::arrived) state_ = PipelineState::finished;
+      if (ms == MoveStatus::failed) set_fault(PipelineFault::move_failed);
     }
     if (state_ == PipelineState::approach && !law_active_) {
       if (buffer_.size() >= start_points_ || (end_seen_ && !buffer_.empty())) {
@@ -436,7 +454,7 @@ Pipeline::~Pipeline() { stop(); }
 
 void Pipeline::start(ThreadBinder& binder) {
   if (!threads_.empty()) return;
-  state_.store(PipelineState::approach, std::memory_order_release);
+  state_.store(motion_.state(), std::memory_order_release);  // APPROACH, or MOVING for a move
   auto b_cap = binder.reserve("capture");
   auto b_ext = binder.reserve("extraction");
   auto b_pln = binder.reserve("planner");
@@ -737,6 +755,7 @@ static JobPhase phase_of(PipelineState s) {
     case PipelineState::finishing: return JobPhase::finishing;
     case PipelineState::finished: return JobPhase::finished;
     case PipelineState::fault: return JobPhase::fault;
+    case PipelineState::moving: return JobPhase::moving;
   }
   return JobPhase::idle;
 }

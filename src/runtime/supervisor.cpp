@@ -145,7 +145,8 @@ SafetyFault SupervisorLogic::check(const SupervisorInputs& in) noexcept {
         cfg_.camera_timeout_s)) {
     return SafetyFault::camera_timeout;  // no frame at all counts from the job's start
   }
-  if (in.invalid_in_a_row > cfg_.max_invalid_frames) return SafetyFault::invalid_frames;
+  // A move sees no seam: its frames are watched for coming (above), not for the joint.
+  if (in.phase != JobPhase::moving && in.invalid_in_a_row > cfg_.max_invalid_frames) return SafetyFault::invalid_frames;
   if (in.arc_on && in.phase == JobPhase::tracking && in.buffer_size == 0) return SafetyFault::buffer_empty;
   if (in.tracking_fault) return SafetyFault::tracking_fault;
   return SafetyFault::none;

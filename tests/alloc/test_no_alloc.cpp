@@ -5,6 +5,7 @@
 #include "seamtrack/core/waypoint_move.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
+#include "seamtrack/runtime/pipeline.hpp"
 #include "seamtrack/runtime/supervisor.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "test_support.hpp"
@@ -140,4 +141,37 @@ TEST(NoAlloc, WaypointMoveStartAndSteps) {
   }
   EXPECT_EQ(allocs, 0) << "heap allocations in a waypoint move";
   EXPECT_EQ(m.status(), MoveStatus::arrived);
+}
+
+TEST(NoAlloc, MotionStageFlyingAMove) {
+  // The motion thread's stage in a move (PipelineConfig::move_waypoints): every cycle from
+  // MOVING to FINISHED, path messages arriving meanwhile (dropped), without an allocation.
+  if (!SEAMTRACK_ALLOC_COUNTING) GTEST_SKIP() << "allocation counting is off under sanitizers";
+  runtime::PipelineConfig pc = runtime::PipelineConfig::from_cell(sim_cell());
+  pc.move_waypoints = {make_transform(Mat3::Identity(), Vec3(0, 0, 40)), make_transform(rot_z(0.5), Vec3(120, 60, 40))};
+  runtime::MotionStage m(pc);
+  runtime::SpscQueue<runtime::PathMsg> in(16);
+  hal::RobotState st;
+  st.link = hal::RobotLink::connected;
+  long allocs = 0;
+  {
+    Armed armed;
+    Twist prev;
+    const double dt = 1.0 / pc.law.control_rate_hz;
+    for (int k = 1; k < 20000 && m.state() == runtime::PipelineState::moving; ++k) {
+      const double t = k * dt;
+      st.t_s = t;
+      ++st.sequence;
+      st.base_T_tool.translation() += prev.linear_mm_s * dt;
+      const Vec3 w = prev.angular_rad_s * dt;
+      if (w.norm() > 0) st.base_T_tool.linear() = (Eigen::AngleAxisd(w.norm(), w.normalized()) * st.base_T_tool.linear()).eval();
+      if (k % 8 == 0) (void)in.try_push(runtime::PathMsg{});
+      runtime::CycleSample sample;
+      std::int64_t proc = 0;
+      prev = m.cycle(t, &st, in, sample, proc);
+    }
+    allocs = armed.count();
+  }
+  EXPECT_EQ(allocs, 0) << "heap allocations in a move";
+  EXPECT_EQ(m.state(), runtime::PipelineState::finished);
 }

@@ -154,6 +154,36 @@ TEST(SupervisorLogic, FlagCamDisconnectErrorsInvalidFramesAndEmptyBuffer) {
   }
 }
 
+TEST(SupervisorLogic, AMoveIsWatchedButForInvalidFrames) {
+  // MOVING (a transit or an approach): no seam in view, so invalid frames are no fault; the
+  // camera must still deliver frames (Flag_cam) and the robot is watched as ever (Flag_R).
+  const SupervisorConfig c = logic_config();
+  auto moving = [](double t, std::uint64_t seq) {
+    SupervisorInputs in = healthy(t, seq);
+    in.phase = JobPhase::moving;
+    in.arc_on = false;
+    in.buffer_size = 0;
+    return in;
+  };
+  SupervisorLogic s(c);
+  double t = 0;
+  std::uint64_t seq = 1;
+  for (int k = 0; k < 100; ++k, t += 0.004) EXPECT_EQ(s.step(moving(t, seq++)), SafetyFault::none);
+  SupervisorInputs in = moving(t, seq++);
+  in.invalid_in_a_row = 10 * c.max_invalid_frames;
+  EXPECT_EQ(s.step(in), SafetyFault::none);
+  t += 0.004;
+  in = moving(t, seq++);
+  in.last_frame_s = t - 2 * c.camera_timeout_s;
+  EXPECT_EQ(s.step(in), SafetyFault::camera_timeout);
+  SupervisorLogic r(c);
+  t = 0;
+  for (int k = 0; k < 10; ++k, t += 0.004) EXPECT_EQ(r.step(moving(t, seq++)), SafetyFault::none);
+  in = moving(t, seq++);
+  in.link_up = false;
+  EXPECT_EQ(r.step(in), SafetyFault::robot_link_lost);
+}
+
 TEST(SupervisorLogic, FlagRAJumpOfThePoseIsADeviation) {
   const SupervisorConfig c = logic_config();
   SupervisorLogic s(c);

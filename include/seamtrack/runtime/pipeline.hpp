@@ -25,6 +25,7 @@
 #include "seamtrack/core/posture.hpp"
 #include "seamtrack/core/trajectory.hpp"
 #include "seamtrack/core/velocity_law.hpp"
+#include "seamtrack/core/waypoint_move.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/hal/camera.hpp"
 #include "seamtrack/hal/clock.hpp"
@@ -88,6 +89,13 @@ struct PipelineConfig {
   /// loop with its index (WatchedThread order, then 4 = the supervisor) and the clock time,
   /// and sleeps until the time returned when it is later than now. Empty: never asked.
   std::function<double(int thread, double now_s)> stall_until;
+  /// A move instead of tracking (a weld's approach, the transit between welds; issue 9): the
+  /// motion thread flies these waypoints (base frame) with a WaypointMove on `law`'s limits,
+  /// state MOVING, then FINISHED when in position or FAULT move_failed. The camera and the
+  /// robot stay watched by the supervisor (Flag_cam but invalid frames: a move sees no seam;
+  /// Flag_R); the arc never goes on. Empty: track the seam.
+  std::vector<Transform> move_waypoints;
+  WaypointMoveConfig move;
 
   /// Everything from the cell config: joint, extraction method, tracking (Pauta, path,
   /// torch angles), the velocity law (tracking and robot limits), camera buffers/timeout.
@@ -132,10 +140,12 @@ enum class PipelineState : std::uint8_t {
   approach,   // moving onto the seam: creeping until the buffer holds enough points, then to the first target
   tracking,   // the first target was reached: following the seam
   finishing,  // the seam's end was seen: running the buffer out
-  finished,   // stopped at the last target
+  finished,   // stopped at the last target (a move: in position at its last waypoint)
   fault,      // stopped; see PipelineFault
+  moving,     // a move (PipelineConfig::move_waypoints): flying the waypoints, arc off
 };
-const char* to_string(PipelineState s);  // "IDLE", "APPROACH", "TRACKING", "FINISHING", "FINISHED", "FAULT"
+// "IDLE", "APPROACH", "TRACKING", "FINISHING", "FINISHED", "FAULT", "MOVING"
+const char* to_string(PipelineState s);
 
 enum class PipelineFault : std::uint8_t {
   none,
@@ -145,6 +155,8 @@ enum class PipelineFault : std::uint8_t {
   seam_lost,         // stopped on a dry or stale path before the seam's end
   rt_setup_failed,   // realtime.policy enforce and a thread's set-up was refused
   safety_stop,       // the supervisor stopped the job (its reason: Pipeline::fault_info())
+  move_failed,       // a move did not come into position (WaypointMove failed: not in
+                     // position after its settles, or no fresh robot pose)
 };
 const char* to_string(PipelineFault f);  // snake_case names as above
 
@@ -237,6 +249,7 @@ class MotionStage {
   Twist brake() noexcept;                   // one cycle of deceleration toward zero
   VelocityLaw law_;
   LookaheadBuffer buffer_;
+  std::optional<WaypointMove> move_;  // a move (cfg.move_waypoints), started in the constructor
   double travel_speed_, max_v_, max_w_, dv_, dw_;
   std::size_t start_points_;
   double approach_max_mm_, dry_fault_s_, state_timeout_s_, max_path_age_s_;

@@ -78,7 +78,8 @@ struct SupervisorConfig {
 };
 
 /// What the pipeline tells the supervisor about the job, one value per step.
-enum class JobPhase : std::uint8_t { idle, approach, tracking, finishing, finished, fault };
+/// moving: a move between welds (arc off; no seam expected, so invalid frames are not a fault).
+enum class JobPhase : std::uint8_t { idle, approach, tracking, finishing, finished, fault, moving };
 
 /// One snapshot of the health signals (gathered by the supervisor thread).
 struct SupervisorInputs {
