@@ -26,6 +26,7 @@
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <map>
@@ -249,6 +250,149 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
         std::fprintf(stderr, " (%ld,%ld,%ld):%.0f", std::get<0>(key), std::get<1>(key), std::get<2>(key), v);
       std::fprintf(stderr, "\n");
     }
+  }
+  return out;
+}
+
+/// The camera's measured points as rays from the camera centre (base frame): direction (unit)
+/// and range.
+struct Rays {
+  Vec3 origin = Vec3::Zero();
+  std::vector<float> dirs;   // 3 per ray
+  std::vector<float> range;  // mm
+};
+
+Rays camera_rays(const Cloud& camera_cloud, const Transform& base_T_camera, double max_depth_mm, std::size_t stride) {
+  Rays out;
+  out.origin = base_T_camera.translation();
+  for (std::size_t i = 0; i < camera_cloud.size(); i += stride) {
+    const Vec3& v = camera_cloud[i];
+    if (!v.allFinite() || !(v.z() > 0) || v.z() > max_depth_mm) continue;
+    const Vec3 d = base_T_camera.linear() * v;
+    const double len = d.norm();
+    if (!(len > 0)) continue;
+    for (int k = 0; k < 3; ++k) out.dirs.push_back(static_cast<float>(d[k] / len));
+    out.range.push_back(static_cast<float>(len));
+  }
+  return out;
+}
+
+/// Visibility-aware fit of parts at poses (base frame): each ray cast on the posed assembly;
+/// where it meets a part first, the measured point is on it (|range - hit| within tol along
+/// the normal, i.e. tol / cos(incidence) along the ray, at most 3 tol: a hit), beyond it (the
+/// camera sees through where the part should be: a miss), or in front of it (something hides
+/// it: not counted).
+struct RayFit {
+  std::vector<std::size_t> hits, misses;
+  double fitness() const {
+    std::size_t h = 0, m = 0;
+    for (std::size_t i = 0; i < hits.size(); ++i) {
+      h += hits[i];
+      m += misses[i];
+    }
+    return h + m ? static_cast<double>(h) / static_cast<double>(h + m) : 0;
+  }
+};
+
+/// Ray casting on posed parts' meshes (base frame), brute force with a bounding box per part
+/// (a job's parts have few triangles). Open3D's RaycastingScene::CastRays returns no hits
+/// with Debian's Open3D 0.16 / Embree 3.13 build (its closest-point queries work).
+class RayCaster {
+ public:
+  RayCaster(const std::vector<PartModel>& parts, const std::vector<Transform>& poses) {
+    for (std::size_t i = 0; i < parts.size(); ++i) {
+      Item it;
+      it.lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+      it.hi = -it.lo;
+      for (const Eigen::Vector3i& t : parts[i].mesh.triangles) {
+        Tri tr;
+        tr.a = poses[i] * parts[i].mesh.vertices[static_cast<std::size_t>(t[0])];
+        const Vec3 b = poses[i] * parts[i].mesh.vertices[static_cast<std::size_t>(t[1])];
+        const Vec3 c = poses[i] * parts[i].mesh.vertices[static_cast<std::size_t>(t[2])];
+        tr.e1 = b - tr.a;
+        tr.e2 = c - tr.a;
+        tr.n = tr.e1.cross(tr.e2);
+        if (!(tr.n.norm() > 0)) continue;
+        tr.n.normalize();
+        for (const Vec3* v : {&std::as_const(tr.a), &b, &c}) {
+          it.lo = it.lo.cwiseMin(*v);
+          it.hi = it.hi.cwiseMax(*v);
+        }
+        it.tris.push_back(tr);
+      }
+      items_.push_back(std::move(it));
+    }
+  }
+  struct Hit {
+    double t = std::numeric_limits<double>::infinity();
+    std::size_t part = 0;
+    Vec3 normal = Vec3::Zero();
+  };
+  /// The first hit of the ray o + t d (d unit), t > 0.
+  Hit cast(const Vec3& o, const Vec3& d) const {
+    Hit h;
+    const Vec3 inv(1 / d.x(), 1 / d.y(), 1 / d.z());
+    for (std::size_t i = 0; i < items_.size(); ++i) {
+      const Item& it = items_[i];
+      // Slab test.
+      double t0 = 0, t1 = h.t;
+      for (int k = 0; k < 3; ++k) {
+        double ta = (it.lo[k] - o[k]) * inv[k], tb = (it.hi[k] - o[k]) * inv[k];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta);
+        t1 = std::min(t1, tb);
+      }
+      if (!(t0 <= t1)) continue;
+      for (const Tri& tr : it.tris) {  // Moller-Trumbore
+        const Vec3 pv = d.cross(tr.e2);
+        const double det = tr.e1.dot(pv);
+        if (std::abs(det) < 1e-12) continue;
+        const double id = 1 / det;
+        const Vec3 tv = o - tr.a;
+        const double u = tv.dot(pv) * id;
+        if (u < 0 || u > 1) continue;
+        const Vec3 qv = tv.cross(tr.e1);
+        const double v = d.dot(qv) * id;
+        if (v < 0 || u + v > 1) continue;
+        const double t = tr.e2.dot(qv) * id;
+        if (t > 1e-9 && t < h.t) {
+          h.t = t;
+          h.part = i;
+          h.normal = tr.n;
+        }
+      }
+    }
+    return h;
+  }
+
+ private:
+  struct Tri {
+    Vec3 a, e1, e2, n;
+  };
+  struct Item {
+    Vec3 lo, hi;
+    std::vector<Tri> tris;
+  };
+  std::vector<Item> items_;
+};
+
+RayFit ray_fit(const std::vector<PartModel>& parts, const std::vector<Transform>& poses, const Rays& rays, double tol) {
+  RayFit out;
+  out.hits.assign(parts.size(), 0);
+  out.misses.assign(parts.size(), 0);
+  const RayCaster caster(parts, poses);
+  for (std::size_t k = 0; k < rays.range.size(); ++k) {
+    const Vec3 dir(static_cast<double>(rays.dirs[3 * k]), static_cast<double>(rays.dirs[3 * k + 1]),
+                   static_cast<double>(rays.dirs[3 * k + 2]));
+    const RayCaster::Hit h = caster.cast(rays.origin, dir);
+    if (!std::isfinite(h.t)) continue;
+    const double cosi = std::abs(dir.dot(h.normal));
+    const double along = tol / std::max(cosi, 1.0 / 3.0);
+    const double diff = static_cast<double>(rays.range[k]) - h.t;
+    if (std::abs(diff) <= along)
+      ++out.hits[h.part];
+    else if (diff > along)
+      ++out.misses[h.part];
   }
   return out;
 }
@@ -676,11 +820,15 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     plane_pts.reserve(inliers.size());
     for (std::size_t k : inliers) plane_pts.push_back(meas_coarse->points_[k]);
     const Vec3 axis_meas = principal_axis(plane_pts, n_meas);
+    std::vector<std::pair<Transform, double>> hyps;  // refined hypotheses, coarse fitness
     auto try_yaws = [&](const Face& f, const Mat3& r0, const std::vector<double>& yaws) {
       for (const double yaw : yaws) {
         const Mat3 rr = Eigen::AngleAxisd(yaw, n_meas).toRotationMatrix() * r0;
         const Transform hyp = make_transform(rr, c_meas - rr * f.centroid);
         const auto [refined, fit] = coarse_icp(hyp, 4 * p.icp_distance_mm, 8);
+        if (debug)
+          std::fprintf(stderr, "  hypothesis yaw %.1f deg: fitness %.3f\n", yaw * 180 / std::numbers::pi, fit);
+        hyps.push_back({refined, fit});
         if (fit > best) {
           best = fit;
           pose = refined;
@@ -692,6 +840,10 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
       const Mat3 r0 = Quat::FromTwoVectors(f.normal, n_meas).toRotationMatrix();
       const Vec3 a = r0 * f.axis;
       const double yaw0 = std::atan2(n_meas.dot(a.cross(axis_meas)), a.dot(axis_meas));
+      if (debug)
+        std::fprintf(stderr, "  face n %.2f %.2f %.2f axis %.2f %.2f %.2f; measured n %.2f %.2f %.2f axis %.2f %.2f %.2f\n",
+                     f.normal.x(), f.normal.y(), f.normal.z(), f.axis.x(), f.axis.y(), f.axis.z(), n_meas.x(),
+                     n_meas.y(), n_meas.z(), axis_meas.x(), axis_meas.y(), axis_meas.z());
       std::vector<double> yaws;
       for (int k = 0; k < 4; ++k) yaws.push_back(yaw0 + k * 0.5 * std::numbers::pi);
       try_yaws(f, r0, yaws);
@@ -704,6 +856,39 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
         for (int step = 0; step < p.yaw_steps; ++step) yaws.push_back(2 * std::numbers::pi * step / p.yaw_steps);
         try_yaws(f, r0, yaws);
       }
+    }
+    // The coarse fitness (model samples matched) hardly tells a plate from the plate turned
+    // 180 degrees: the hypotheses near the best are judged by what the camera sees (the
+    // visibility-aware ray fit of the whole assembly): where the model puts a stiffener that
+    // is not there, the camera sees the plate behind it.
+    {
+      // The best hypotheses (at most 3 within 0.2 of the best coarse fitness), and the best
+      // one turned 180 degrees about the plane's normal through the reference part's centre
+      // (a plate fits both ways: only the other parts tell them apart), refined likewise.
+      std::sort(hyps.begin(), hyps.end(), [](const auto& x, const auto& y) { return x.second > y.second; });
+      std::vector<std::pair<Transform, double>> cands;
+      for (const auto& hf : hyps)
+        if (cands.size() < 3 && hf.second >= best - 0.2) cands.push_back(hf);
+      if (!cands.empty()) {
+        const Vec3 c = cands.front().first * models_[reference_].centroid;
+        const Transform turn = make_transform(Eigen::AngleAxisd(std::numbers::pi, n_meas).toRotationMatrix(), Vec3::Zero());
+        Transform twin = turn * cands.front().first;
+        twin.translation() += c - turn.linear() * c;
+        cands.push_back(coarse_icp(twin, p.icp_distance_mm, 8));
+      }
+      const Rays screen_rays = camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 4);
+      double best_ray = -1;
+      for (const auto& [h, fit] : cands) {
+        const double rf =
+            ray_fit(parts_, std::vector<Transform>(parts_.size(), h), screen_rays, p.coarse_voxel_mm).fitness();
+        if (debug) std::fprintf(stderr, "  screen: coarse fitness %.3f, ray fitness %.3f\n", fit, rf);
+        if (rf > best_ray) {
+          best_ray = rf;
+          pose = h;
+          r.global_fitness = fit;
+        }
+      }
+      best = r.global_fitness;
     }
     // The hypotheses were screened with few iterations: the best one refined.
     std::tie(pose, r.global_fitness) = coarse_icp(pose, 2 * p.icp_distance_mm, 10);
@@ -847,48 +1032,34 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   lap("parts refine", 0);
 
   // The camera-facing model points (base frame) that no part hides from the camera (ray cast
-  // on the assembly, each part at its pose): a part half hidden behind another is judged on
-  // what the camera can see of it.
-  open3d::t::geometry::RaycastingScene occluders;
-  {
-    namespace core = open3d::core;
-    for (std::size_t i = 0; i < models_.size(); ++i) {
-      const Mesh& mesh = parts_[i].mesh;
-      std::vector<float> v;
-      std::vector<std::uint32_t> t;
-      for (const Vec3& x : mesh.vertices) {
-        const Vec3 y = poses[i] * x;
-        for (int k = 0; k < 3; ++k) v.push_back(static_cast<float>(y[k]));
-      }
-      for (const Eigen::Vector3i& x : mesh.triangles)
-        for (int k = 0; k < 3; ++k) t.push_back(static_cast<std::uint32_t>(x[k]));
-      occluders.AddTriangles(core::Tensor(v, {static_cast<std::int64_t>(mesh.vertices.size()), 3}, core::Float32),
-                             core::Tensor(t, {static_cast<std::int64_t>(mesh.triangles.size()), 3}, core::UInt32));
-    }
-  }
+  // on the assembly, each part at its pose): the sample fitness and the RMSE.
+  const RayCaster occluders(parts_, poses);
+  // Visibility-aware fit (what the camera can see of each part): every measured pixel's ray
+  // (the camera's unfiltered points) cast on the posed assembly. Where the ray meets a part,
+  // the measured point is on the part (within tolerance along the ray: a hit), beyond it (the
+  // camera sees through where the part should be: a miss), or in front of it (something
+  // hides it: not counted). A part's fitness is hits / (hits + misses): independent of how
+  // densely a grazing face is sampled, and of what hides the part.
+  const RayFit final_fit = ray_fit(parts_, poses, camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 1),
+                                   p.icp_final_distance_mm);
+  const std::vector<std::size_t>& ray_hits = final_fit.hits;
+  const std::vector<std::size_t>& ray_misses = final_fit.misses;
   auto visible_cloud = [&](std::size_t part) {
-    namespace core = open3d::core;
     auto f = facing_cloud(part, poses[part]);
     f->Transform(poses[part].matrix());
-    if (f->points_.empty()) return f;
-    std::vector<float> rays;
-    rays.reserve(6 * f->points_.size());
-    for (const Vec3& x : f->points_) {
-      const Vec3 d = x - cam;
-      for (int k = 0; k < 3; ++k) rays.push_back(static_cast<float>(cam[k]));
-      for (int k = 0; k < 3; ++k) rays.push_back(static_cast<float>(d[k]));
-    }
-    const core::Tensor rt(rays, {static_cast<std::int64_t>(f->points_.size()), 6}, core::Float32);
-    const core::Tensor hit = occluders.CastRays(rt, /*nthreads=*/1)["t_hit"].Contiguous().To(core::Float64);
-    const double* th = hit.GetDataPtr<double>();
     std::vector<std::size_t> keep;
     for (std::size_t k = 0; k < f->points_.size(); ++k) {
-      const double len = (f->points_[k] - cam).norm();
-      if (!(th[k] * len < len - (p.voxel_mm + p.icp_final_distance_mm))) keep.push_back(k);
+      const Vec3 d = f->points_[k] - cam;
+      const double len = d.norm();
+      if (!(len > 0)) continue;
+      const double th = occluders.cast(cam, d / len).t;
+      if (!(th < len - (p.voxel_mm + p.icp_final_distance_mm))) keep.push_back(k);
     }
     return f->SelectByIndex(keep);
   };
 
+  constexpr std::size_t kMinVisible = 50;
+  std::size_t hits_all = 0, visible_all = 0;
   auto all = std::make_shared<o3g::PointCloud>();
   const o3g::PointCloud raw_pc = to_o3d(raw);
   for (std::size_t i = 0; i < models_.size(); ++i) {
@@ -904,10 +1075,21 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     // A part's own fit on the camera's unfiltered points near the model (the 3 mm voxel grid
     // and the outlier filter thin out a half-hidden 10 mm bar).
     const auto ev = reg::EvaluateRegistration(*src, raw_pc, p.icp_final_distance_mm);
-    pr.fitness = ev.fitness_;
+    pr.sample_fitness = ev.fitness_;
     pr.rmse_mm = ev.inlier_rmse_;
+    pr.visible_points = ray_hits[i] + ray_misses[i];
+    pr.fitness = pr.visible_points ? static_cast<double>(ray_hits[i]) / static_cast<double>(pr.visible_points) : 0;
+    hits_all += ray_hits[i];
+    visible_all += pr.visible_points;
+    if (debug)
+      std::fprintf(stderr, "part %s: %zu hits, %zu misses (fitness %.3f), sample fitness %.3f, rmse %.3f\n",
+                   pr.name.c_str(), ray_hits[i], ray_misses[i], pr.fitness, pr.sample_fitness, pr.rmse_mm);
     if (pr.reason.empty()) {
-      if (pr.fitness < p.min_fitness)
+      if (pr.visible_points < kMinVisible)
+        pr.reason = "only " + std::to_string(pr.visible_points) +
+                    " measured points where the camera should see the part (at least " +
+                    std::to_string(kMinVisible) + " needed to judge it)";
+      else if (pr.fitness < p.min_fitness)
         pr.reason = "fitness " + std::to_string(pr.fitness).substr(0, 5) + " is below min_fitness " +
                     std::to_string(p.min_fitness).substr(0, 5);
       else if (pr.rmse_mm > p.max_rmse_mm)
@@ -920,13 +1102,22 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
 
   // ---- the whole assembly, each part at its own pose ----
   const auto ev = reg::EvaluateRegistration(*all, meas, p.icp_final_distance_mm);
-  r.fitness = ev.fitness_;
+  r.sample_fitness = ev.fitness_;
   r.rmse_mm = ev.inlier_rmse_;
+  r.visible_points = visible_all;
+  r.fitness = visible_all ? static_cast<double>(hits_all) / static_cast<double>(visible_all) : 0;
+  if (debug)
+    std::fprintf(stderr, "assembly: fitness %.3f of %zu visible, sample fitness %.3f\n", r.fitness, visible_all,
+                 r.sample_fitness);
   auto num = [](double v) { return std::to_string(v).substr(0, 5); };
-  if (r.fitness < p.min_fitness) {
+  if (visible_all < kMinVisible) {
+    r.status = Status::poor_match;
+    r.reason = "poor match: only " + std::to_string(visible_all) +
+               " measured points where the camera should see the workpiece (is this the job's workpiece?)";
+  } else if (r.fitness < p.min_fitness) {
     r.status = Status::poor_match;
     r.reason = "poor match: fitness " + num(r.fitness) + " is below min_fitness " + num(p.min_fitness) +
-               " (share of the camera-facing model points with a measured point within " +
+               " (share of the measured points where the camera should see the model that lie on it, within " +
                num(p.icp_final_distance_mm) + " mm; is this the job's workpiece?)";
   } else if (r.rmse_mm > p.max_rmse_mm) {
     r.status = Status::poor_match;

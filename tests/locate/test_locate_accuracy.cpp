@@ -45,6 +45,24 @@ const Localiser& localiser() {
 /// PlacementRange).
 Placement random_placement(std::mt19937_64& rng) { return locate::random_placement(rng, kPanelCentre); }
 
+/// SEAMTRACK_LOCATE_ONLY=3,13 runs only those placements / trials (the random draws of the
+/// others are still made, so each one is the same scene as in the full run).
+bool selected(int i) {
+  const char* only = std::getenv("SEAMTRACK_LOCATE_ONLY");
+  if (!only || !*only) return true;
+  for (const char* c = only; *c;) {
+    char* end = nullptr;
+    const long v = std::strtol(c, &end, 10);
+    if (end == c) {
+      ++c;
+      continue;
+    }
+    if (v == i) return true;
+    c = end;
+  }
+  return false;
+}
+
 struct Errors {
   double centre_mm, angle_deg, weld_max_mm;
 };
@@ -69,6 +87,7 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
   double worst_c = 0, worst_a = 0, worst_w = 0, total_s = 0, worst_s = 0;
   for (int i = 0; i < kPlacements; ++i) {
     const Placement pl = random_placement(rng);
+    if (!selected(i)) continue;
     ScanSpec s;
     s.base_T_cad = pl.base_T_cad;
     s.base_T_camera = pl.base_T_camera;
@@ -116,6 +135,7 @@ TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
       s.variations[p.name] = make_transform(Mat3::Identity(), d);
       shift[p.name] = d;
     }
+    if (!selected(trial)) continue;
     const Cloud cloud = synthetic_scan(panel().parts, s);
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     EXPECT_TRUE(r.ok()) << r.reason;

@@ -93,7 +93,13 @@ struct PartResult {
   /// frame from its nominal place). Identity for the reference part.
   Transform variation = Transform::Identity();
   Vec3 centroid_shift_mm = Vec3::Zero();  // variation applied to the part's centroid, CAD frame
-  double fitness = 0;   // share of its camera-facing model points with a measured point near
+  /// Visibility-aware fit: of the camera's measured points whose ray meets the part (at its
+  /// pose, in the posed assembly) first, the share that lie on it (within
+  /// icp_final_distance_mm, along the ray) rather than beyond it; points in front of it
+  /// (something hides it) do not count. What min_fitness judges.
+  double fitness = 0;
+  std::size_t visible_points = 0;  // the measured points it was judged on (hits + misses)
+  double sample_fitness = 0;  // share of its camera-facing, unhidden model samples with a measured point near
   double rmse_mm = 0;
   std::size_t measured_points = 0;  // measured points it was matched on
   bool ok = false;
@@ -104,7 +110,9 @@ struct Result {
   Status status = Status::no_points;
   std::string reason;                             // why not ok; "" when ok
   Transform base_T_cad = Transform::Identity();   // the workpiece pose (its reference part)
-  double fitness = 0;      // whole assembly, each part at its own pose
+  double fitness = 0;      // whole assembly, each part at its own pose (visibility-aware, as a part's)
+  std::size_t visible_points = 0;
+  double sample_fitness = 0;  // whole assembly, share of the camera-facing model samples matched
   double rmse_mm = 0;
   double global_fitness = 0;  // of the RANSAC alignment (coarse)
   std::vector<PartResult> parts;
