@@ -866,15 +866,16 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
       // one turned 180 degrees about the plane's normal through the reference part's centre
       // (a plate fits both ways: only the other parts tell them apart), refined likewise.
       std::sort(hyps.begin(), hyps.end(), [](const auto& x, const auto& y) { return x.second > y.second; });
+      // Each refined as the chosen one is (so that they compare).
       std::vector<std::pair<Transform, double>> cands;
       for (const auto& hf : hyps)
-        if (cands.size() < 3 && hf.second >= best - 0.2) cands.push_back(hf);
+        if (cands.size() < 3 && hf.second >= best - 0.2) cands.push_back(coarse_icp(hf.first, 2 * p.icp_distance_mm, 10));
       if (!cands.empty()) {
         const Vec3 c = cands.front().first * models_[reference_].centroid;
         const Transform turn = make_transform(Eigen::AngleAxisd(std::numbers::pi, n_meas).toRotationMatrix(), Vec3::Zero());
         Transform twin = turn * cands.front().first;
         twin.translation() += c - turn.linear() * c;
-        cands.push_back(coarse_icp(twin, p.icp_distance_mm, 8));
+        cands.push_back(coarse_icp(twin, 2 * p.icp_distance_mm, 10));
       }
       const Rays screen_rays = camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 4);
       double best_ray = -1;
@@ -888,11 +889,12 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
           r.global_fitness = fit;
         }
       }
+      if (cands.empty()) {  // (no hypothesis at all)
+        std::tie(pose, r.global_fitness) = coarse_icp(pose, 2 * p.icp_distance_mm, 10);
+      }
       best = r.global_fitness;
     }
-    // The hypotheses were screened with few iterations: the best one refined.
-    std::tie(pose, r.global_fitness) = coarse_icp(pose, 2 * p.icp_distance_mm, 10);
-    best = r.global_fitness;
+
     lap("plane sweep", inliers.size());
   }
   for (int attempt = 0; p.global_alignment == job::GlobalAlignment::fpfh_ransac && attempt < kAttempts &&

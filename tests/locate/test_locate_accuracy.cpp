@@ -95,10 +95,13 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
     const Cloud cloud = synthetic_scan(panel().parts, s);
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
-    std::printf("placement %2d: %s fitness %.3f rmse %.3f mm (global %.3f), centre %.3f mm, %.4f deg, "
-                "welds max %.3f mm, %zu -> %zu points, %.2f s\n",
-                i, to_string(r.status), r.fitness, r.rmse_mm, r.global_fitness, e.centre_mm, e.angle_deg,
-                e.weld_max_mm, r.filter.input, r.filter.after_outliers, r.seconds);
+    const Vec3 dc = pl.base_T_cad.inverse() * (r.base_T_cad * kPanelCentre) - kPanelCentre;
+    double worst_part = 1;
+    for (const PartResult& pr : r.parts) worst_part = std::min(worst_part, pr.fitness);
+    std::printf("placement %2d: %s fitness %.3f (worst part %.3f) rmse %.3f mm (global %.3f), centre %.3f mm "
+                "(CAD frame [%.3f %.3f %.3f]), %.4f deg, welds max %.3f mm, %zu -> %zu points, %.2f s\n",
+                i, to_string(r.status), r.fitness, worst_part, r.rmse_mm, r.global_fitness, e.centre_mm, dc.x(),
+                dc.y(), dc.z(), e.angle_deg, e.weld_max_mm, r.filter.input, r.filter.after_outliers, r.seconds);
     EXPECT_TRUE(r.ok()) << "placement " << i << ": " << r.reason;
     EXPECT_LT(e.centre_mm, 0.5) << "placement " << i;
     EXPECT_LT(e.angle_deg, 0.2) << "placement " << i;
@@ -140,7 +143,9 @@ TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     EXPECT_TRUE(r.ok()) << r.reason;
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
-    std::printf("trial %d: workpiece centre %.3f mm, %.4f deg, %.2f s\n", trial, e.centre_mm, e.angle_deg, r.seconds);
+    const Vec3 dc = pl.base_T_cad.inverse() * (r.base_T_cad * kPanelCentre) - kPanelCentre;
+    std::printf("trial %d: %s fitness %.3f, workpiece centre %.3f mm (CAD frame [%.3f %.3f %.3f]), %.4f deg, %.2f s\n",
+                trial, to_string(r.status), r.fitness, e.centre_mm, dc.x(), dc.y(), dc.z(), e.angle_deg, r.seconds);
     EXPECT_LT(e.centre_mm, 0.5);
     for (const auto& [name, d] : shift) {
       const PartResult* pr = r.part(name);
