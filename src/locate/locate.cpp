@@ -179,7 +179,7 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
 /// side-face or outline points are not drowned by a face's many.
 Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
                const std::vector<double>& distances, double huber_mm, int iterations, bool coarse_only = false,
-               double group_boost = kGroupBoost) {
+               const Vec3* camera = nullptr, double group_boost = kGroupBoost) {
   Refined out;
   out.base_T_part = base_T_part;
   if (meas.size() < 10) return out;
@@ -194,19 +194,43 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
     std::map<std::tuple<long, long, long>, double> group_count;
     for (int it = 0; it < iterations; ++it) {
       const Transform part_T_base = out.base_T_part.inverse();
+      const Vec3 cam_part = camera ? Vec3(part_T_base * *camera) : Vec3::Zero();
       pp.clear();
       for (std::size_t i = 0; i < meas.size(); i += stride) pp.push_back(part_T_base * meas[i]);
       closest_points(scene, pp, c, cn);
       // Residual direction and offset per match.
-      std::vector<std::pair<std::size_t, Vec3>> matches;
+      std::vector<std::tuple<std::size_t, Vec3, double>> matches;
       group_count.clear();
       for (std::size_t i = 0; i < pp.size(); ++i) {
         const Vec3 e = pp[i] - c[i];
         const double len = e.norm();
         if (!(len <= dist)) continue;
         Vec3 u = cn[i];
-        if (len > 1e-6 && std::abs(u.dot(e)) < 0.999 * len) u = e / len;  // on an edge of the mesh
-        matches.emplace_back(i, u);
+        double res = u.dot(e);
+        if (len > 1e-6 && std::abs(u.dot(e)) < 0.999 * len) {  // on an edge of the mesh
+          u = e / len;
+          res = len;
+          const Vec3 to_cam = cam_part - c[i];
+          if (camera && cn[i].dot(to_cam) > 0) {
+            // Depth noise moves a point along its viewing ray, and only the points it moves
+            // beyond the outline would be pulled on (the outline biased outward by about the
+            // noise's lateral part, where no side face holds it). Projective instead: where
+            // the point's ray meets the plane of the face at the edge, how far beyond the
+            // edge (nothing when the ray meets the face inside it).
+            const Vec3 ray = (pp[i] - cam_part).normalized();
+            const double den = cn[i].dot(ray);
+            const Vec3 out_dir = e - e.dot(cn[i]) * cn[i];
+            if (std::abs(den) > 0.1 && out_dir.norm() > 1e-6) {
+              const Vec3 q = cam_part + (cn[i].dot(c[i] - cam_part) / den) * ray;
+              const Vec3 o = out_dir.normalized();
+              const double d = o.dot(q - c[i]);
+              if (!(d > 0)) continue;
+              u = o;
+              res = d;
+            }
+          }
+        }
+        matches.emplace_back(i, u, res);
         group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
       }
       if (matches.size() < 6) return out;
@@ -216,8 +240,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       Vec6 g6 = Vec6::Zero();
       double sum_r2 = 0;
       std::size_t inl = 0;
-      for (const auto& [i, u] : matches) {
-        const double r = u.dot(pp[i] - c[i]);
+      for (const auto& [i, u, r] : matches) {
         const double ar = std::abs(r);
         const double gw = std::min(group_boost, std::sqrt(largest / group_count[{std::lround(u.x() * 4),
                                                                                   std::lround(u.y() * 4),
@@ -977,8 +1000,9 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   lap("raw points near", raw.size());
 
   // ---- the reference part alone, on the raw points: the workpiece pose ----
-  pose = refine(raw, *models_[reference_].scene, pose,
-                               stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber, kIterations).base_T_part;
+  pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
+                kIterations, /*coarse_only=*/false, &cam)
+             .base_T_part;
   r.base_T_cad = pose;
   lap("reference refine", 0);
 
