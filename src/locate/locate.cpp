@@ -139,6 +139,43 @@ std::vector<double> stages(double first, double last) {
 ///    its own plane when no side face is seen: the measured face must lie within the model's
 ///    outline and the model's outline must be covered by measured points; the two boundary
 ///    biases (the nearest neighbour is inward of a boundary on both clouds) cancel.
+/// One side of a sharp edge of a mesh (part frame): the segment a-b, the face's normal n on
+/// that side and o, in the face's plane, pointing out of the face across the edge.
+struct OutlineEdge {
+  Vec3 a, b, n, o;
+};
+
+/// The sides of a mesh's sharp edges (dihedral angle above 30 degrees, or open edges).
+std::vector<OutlineEdge> outline_edges(const Mesh& m) {
+  std::map<std::pair<int, int>, std::vector<std::pair<Vec3, Vec3>>> by_edge;  // (normal, third vertex)
+  for (const Eigen::Vector3i& t : m.triangles) {
+    const Vec3& p0 = m.vertices[static_cast<std::size_t>(t[0])];
+    const Vec3& p1 = m.vertices[static_cast<std::size_t>(t[1])];
+    const Vec3& p2 = m.vertices[static_cast<std::size_t>(t[2])];
+    const Vec3 cr = (p1 - p0).cross(p2 - p0);
+    if (!(cr.norm() > 0)) continue;
+    const Vec3 n = cr.normalized();
+    for (int k = 0; k < 3; ++k) {
+      const int i = t[k], j = t[(k + 1) % 3];
+      by_edge[{std::min(i, j), std::max(i, j)}].emplace_back(n, m.vertices[static_cast<std::size_t>(t[(k + 2) % 3])]);
+    }
+  }
+  std::vector<OutlineEdge> out;
+  for (const auto& [e, sides] : by_edge) {
+    bool sharp = sides.size() != 2;
+    if (!sharp) sharp = sides[0].first.dot(sides[1].first) < std::cos(30 * std::numbers::pi / 180);
+    if (!sharp) continue;
+    const Vec3& a = m.vertices[static_cast<std::size_t>(e.first)];
+    const Vec3& b = m.vertices[static_cast<std::size_t>(e.second)];
+    for (const auto& [n, third] : sides) {
+      Vec3 o = (b - a).cross(n).normalized();
+      if (o.dot(third - a) > 0) o = -o;
+      out.push_back({a, b, n, o});
+    }
+  }
+  return out;
+}
+
 struct Refined {
   Transform base_T_part = Transform::Identity();
   std::size_t inliers = 0;
@@ -179,7 +216,8 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
 /// side-face or outline points are not drowned by a face's many.
 Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
                const std::vector<double>& distances, double huber_mm, int iterations, bool coarse_only = false,
-               const Vec3* camera = nullptr, double group_boost = kGroupBoost) {
+               const Vec3* camera = nullptr, const std::vector<OutlineEdge>* edges = nullptr,
+               const std::vector<Vec3>* gaps = nullptr, double group_boost = kGroupBoost) {
   Refined out;
   out.base_T_part = base_T_part;
   if (meas.size() < 10) return out;
@@ -233,6 +271,34 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
         matches.emplace_back(i, u, res);
         group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
       }
+      // Gaps (last stage): where a measured point lies far beyond the part although its ray
+      // meets the part's face near the outline (the camera sees past the edge), the outline
+      // is pulled back inward past the ray: with the points beyond the outline pulling it
+      // outward, the edge is held from both sides (between the last pixel on the face and the
+      // first past it), not only pushed out to the outermost point.
+      if (edges && gaps)
+        for (const Vec3& gb : *gaps) {
+          const Vec3 q = part_T_base * gb;
+          const OutlineEdge* best_e = nullptr;
+          double best_d = 2 * dist;
+          for (const OutlineEdge& oe : *edges) {
+            if (std::abs(oe.n.dot(q - oe.a)) > 0.5) continue;  // not on that face's plane
+            const Vec3 ab = oe.b - oe.a;
+            const double t = ab.dot(q - oe.a) / ab.squaredNorm();
+            if (t < 0 || t > 1) continue;
+            const double d = -oe.o.dot(q - oe.a);  // inside the face by d
+            if (d >= -dist && d < best_d) {
+              best_d = d;
+              best_e = &oe;
+            }
+          }
+          if (!best_e || !(best_d > 0)) continue;  // beyond the edge already: nothing to pull
+          pp.push_back(q);
+          c.push_back(q + best_d * best_e->o);
+          matches.emplace_back(pp.size() - 1, best_e->o, -best_d);
+          const Vec3& u = best_e->o;
+          group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+        }
       if (matches.size() < 6) return out;
       double largest = 0;
       for (const auto& [k, v] : group_count) largest = std::max(largest, v);
@@ -744,10 +810,13 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   Result r;
   for (const Model& m : models_) r.model_points += m.fine.points.size();
   const bool debug = std::getenv("SEAMTRACK_LOCATE_DEBUG") != nullptr;
+  Transform pose = Transform::Identity();
   auto lap = [&](const char* what, std::size_t n) {
-    if (debug)
-      std::fprintf(stderr, "locate: %-22s %8zu points, %.2f s\n", what, n,
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    if (debug) {
+      const Vec3 c = pose * models_[reference_].centroid;
+      std::fprintf(stderr, "locate: %-22s %8zu points, %.2f s; reference centre %.3f %.3f %.3f\n", what, n,
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), c.x(), c.y(), c.z());
+    }
   };
   auto finish = [&](Result& res) -> Result {
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -801,7 +870,6 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   // RANSAC, then ICP point-to-plane on the whole model, coarse to fine. RANSAC can settle on
   // a wrong pose (a symmetric stretch, clutter): up to kAttempts seeds, the best fitness kept.
   constexpr int kAttempts = 3;
-  Transform pose = Transform::Identity();
   double best = -1;
   // Coarse ICP from a pose on the coarse clouds; returns the refined pose and its fitness.
   auto coarse_icp = [&](Transform candidate, double first, int iterations) {
@@ -1000,9 +1068,26 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   lap("raw points near", raw.size());
 
   // ---- the reference part alone, on the raw points: the workpiece pose ----
-  pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
-                kIterations, /*coarse_only=*/false, &cam)
-             .base_T_part;
+  {
+    // The gaps: the camera's points far beyond the reference part although their ray meets
+    // it (at the pose so far), where the ray meets it.
+    const std::vector<OutlineEdge> edges = outline_edges(parts_[reference_].mesh);
+    const RayCaster ref_caster({parts_[reference_]}, {pose});
+    const Rays all_rays = camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 1);
+    std::vector<Vec3> gaps;
+    for (std::size_t k = 0; k < all_rays.range.size(); ++k) {
+      const Vec3 dir(static_cast<double>(all_rays.dirs[3 * k]), static_cast<double>(all_rays.dirs[3 * k + 1]),
+                     static_cast<double>(all_rays.dirs[3 * k + 2]));
+      const RayCaster::Hit h = ref_caster.cast(cam, dir);
+      if (!std::isfinite(h.t)) continue;
+      const double along = 4 * p.icp_final_distance_mm / std::max(std::abs(dir.dot(h.normal)), 1.0 / 3.0);
+      if (static_cast<double>(all_rays.range[k]) > h.t + along) gaps.push_back(cam + h.t * dir);
+    }
+    lap("gaps", gaps.size());
+    pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
+                  kIterations, /*coarse_only=*/false, &cam, &edges, &gaps)
+               .base_T_part;
+  }
   r.base_T_cad = pose;
   lap("reference refine", 0);
 

@@ -140,6 +140,10 @@ TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
     }
     if (!selected(trial)) continue;
     const Cloud cloud = synthetic_scan(panel().parts, s);
+    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
+      const Vec3 tc = pl.base_T_cad * kPanelCentre;
+      std::fprintf(stderr, "true centre %.3f %.3f %.3f\n", tc.x(), tc.y(), tc.z());
+    }
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     EXPECT_TRUE(r.ok()) << r.reason;
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
