@@ -19,7 +19,7 @@ using namespace seamtrack;
 using namespace seamtrack::locate;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-/// Random placements of the accuracy test (each one localisation, ~11 s in Release).
+/// Random placements of the accuracy test (each one localisation, ~10 s in Release).
 constexpr int kPlacements = 20;
 const Vec3 kPanelCentre(300, 200, 5);
 
@@ -77,12 +77,11 @@ Errors errors(const Transform& est, const Transform& truth) {
   return e;
 }
 
-// DISABLED: does not meet the figures yet (docs/localisation.md): the pose is within
-// 0.42 mm / 0.05° on 19 of the 20 placements, but placement 13 is found turned 180° (refused,
-// poor_match) and 3 more are refused because a half-hidden stiffener's own fitness is below
-// min_fitness; ~9–11 s per localisation (3–4 min for the test). Run it with
-// --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*' for the figures.
-TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
+// The figure: all 20 placements found (none refused) within 0.5 mm / 0.2°. Measured
+// (docs/localisation.md): worst centre 0.35 mm, 0.05°, weld points 0.47 mm; ~10 s per
+// localisation in Release with OMP_NUM_THREADS=1 (3.5 min for the test; more on a loaded
+// machine). The per-placement figures are printed.
+TEST(LocateAccuracy, RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
   double worst_c = 0, worst_a = 0, worst_w = 0, total_s = 0, worst_s = 0;
   for (int i = 0; i < kPlacements; ++i) {
@@ -116,8 +115,11 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
               kPlacements, worst_c, worst_a, worst_w, total_s / kPlacements, worst_s);
 }
 
-// DISABLED: 2 of 3 trials within ~0.36 mm; trial 0's global alignment ends 180° off (see
-// docs/localisation.md).
+// DISABLED: the 0.3 mm is not met yet (docs/localisation.md): every part is found
+// and accepted (no 180° turn any more), trial 2 within 0.06 mm, but the variation is relative
+// to the plate's estimate and the plate is 0.52 mm (trial 0) and 0.35 mm (trial 1) off along
+// its long side, where only its two outlines (no side face seen) hold it: stiffener errors
+// 0.30-0.55 mm. Run it with --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*'.
 TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);

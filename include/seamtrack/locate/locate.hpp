@@ -4,12 +4,14 @@
 // The CAD model (one mesh per part) is sampled into a dense cloud (with the triangles'
 // normals) and voxel down-sampled; the measured RGB-D cloud is filtered (pass-through on the
 // camera's Z up to Z_d, voxel grid, background plane, radius outlier removal). A global
-// alignment (plane + principal axes hypotheses, or FPFH + RANSAC) is refined by point-to-plane
+// alignment (plane + principal axes hypotheses screened by a visibility-aware ray fit, or
+// FPFH + RANSAC) is refined by point-to-plane
 // ICP on the whole model, then by point-to-mesh ICP (exact closest points on the mesh) of the
 // reference part alone on the camera's unfiltered points: that is the workpiece pose. Each
 // other part is then matched on its own the same way (on the measured points near that part
 // that the reference part does not explain), which gives its assembly variation T_AV. Only
-// the model points that face the camera, and that no part hides, count in the fitness.
+// what the camera can see counts in the fitness: each measured point's ray is cast on the posed
+// assembly, and a part is judged on the rays that meet it first (on it, or beyond it).
 //
 // Open3D does the work (in src/locate/*.cpp only); this header uses Eigen types only.
 // Units: mm and radians. Nothing here throws.
