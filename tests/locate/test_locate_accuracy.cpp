@@ -19,7 +19,7 @@ using namespace seamtrack;
 using namespace seamtrack::locate;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-/// Random placements of the accuracy test (each one localisation, ~11 s in Release).
+/// Random placements of the accuracy test (each one localisation, ~10 s in Release).
 constexpr int kPlacements = 20;
 const Vec3 kPanelCentre(300, 200, 5);
 
@@ -45,6 +45,24 @@ const Localiser& localiser() {
 /// PlacementRange).
 Placement random_placement(std::mt19937_64& rng) { return locate::random_placement(rng, kPanelCentre); }
 
+/// SEAMTRACK_LOCATE_ONLY=3,13 runs only those placements / trials (the random draws of the
+/// others are still made, so each one is the same scene as in the full run).
+bool selected(int i) {
+  const char* only = std::getenv("SEAMTRACK_LOCATE_ONLY");
+  if (!only || !*only) return true;
+  for (const char* c = only; *c;) {
+    char* end = nullptr;
+    const long v = std::strtol(c, &end, 10);
+    if (end == c) {
+      ++c;
+      continue;
+    }
+    if (v == i) return true;
+    c = end;
+  }
+  return false;
+}
+
 struct Errors {
   double centre_mm, angle_deg, weld_max_mm;
 };
@@ -59,16 +77,16 @@ Errors errors(const Transform& est, const Transform& truth) {
   return e;
 }
 
-// DISABLED: does not meet the figures yet (docs/localisation.md): the pose is within
-// 0.42 mm / 0.05° on 19 of the 20 placements, but placement 13 is found turned 180° (refused,
-// poor_match) and 3 more are refused because a half-hidden stiffener's own fitness is below
-// min_fitness; ~9–11 s per localisation (3–4 min for the test). Run it with
-// --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*' for the figures.
-TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
+// The figure: all 20 placements found (none refused) within 0.5 mm / 0.2°. Measured
+// (docs/localisation.md): worst centre 0.35 mm, 0.05°, weld points 0.47 mm; ~10 s per
+// localisation in Release with OMP_NUM_THREADS=1 (3.5 min for the test; more on a loaded
+// machine). The per-placement figures are printed.
+TEST(LocateAccuracy, RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
   double worst_c = 0, worst_a = 0, worst_w = 0, total_s = 0, worst_s = 0;
   for (int i = 0; i < kPlacements; ++i) {
     const Placement pl = random_placement(rng);
+    if (!selected(i)) continue;
     ScanSpec s;
     s.base_T_cad = pl.base_T_cad;
     s.base_T_camera = pl.base_T_camera;
@@ -76,10 +94,13 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
     const Cloud cloud = synthetic_scan(panel().parts, s);
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
-    std::printf("placement %2d: %s fitness %.3f rmse %.3f mm (global %.3f), centre %.3f mm, %.4f deg, "
-                "welds max %.3f mm, %zu -> %zu points, %.2f s\n",
-                i, to_string(r.status), r.fitness, r.rmse_mm, r.global_fitness, e.centre_mm, e.angle_deg,
-                e.weld_max_mm, r.filter.input, r.filter.after_outliers, r.seconds);
+    const Vec3 dc = pl.base_T_cad.inverse() * (r.base_T_cad * kPanelCentre) - kPanelCentre;
+    double worst_part = 1;
+    for (const PartResult& pr : r.parts) worst_part = std::min(worst_part, pr.fitness);
+    std::printf("placement %2d: %s fitness %.3f (worst part %.3f) rmse %.3f mm (global %.3f), centre %.3f mm "
+                "(CAD frame [%.3f %.3f %.3f]), %.4f deg, welds max %.3f mm, %zu -> %zu points, %.2f s\n",
+                i, to_string(r.status), r.fitness, worst_part, r.rmse_mm, r.global_fitness, e.centre_mm, dc.x(),
+                dc.y(), dc.z(), e.angle_deg, e.weld_max_mm, r.filter.input, r.filter.after_outliers, r.seconds);
     EXPECT_TRUE(r.ok()) << "placement " << i << ": " << r.reason;
     EXPECT_LT(e.centre_mm, 0.5) << "placement " << i;
     EXPECT_LT(e.angle_deg, 0.2) << "placement " << i;
@@ -94,8 +115,11 @@ TEST(LocateAccuracy, DISABLED_RandomPlacementsWithClutterAndNoise) {
               kPlacements, worst_c, worst_a, worst_w, total_s / kPlacements, worst_s);
 }
 
-// DISABLED: 2 of 3 trials within ~0.36 mm; trial 0's global alignment ends 180° off (see
-// docs/localisation.md).
+// DISABLED: the 0.3 mm is not met yet (docs/localisation.md): every part is found
+// and accepted (no 180° turn any more), trial 2 within 0.10 mm, but the variation is relative
+// to the plate's estimate and the plate is 0.52 mm (trial 0) and 0.35 mm (trial 1) off along
+// its long side, where only its two outlines (no side face seen) hold it: stiffener errors
+// 0.30-0.53 mm. Run it with --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*'.
 TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);
@@ -116,11 +140,18 @@ TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
       s.variations[p.name] = make_transform(Mat3::Identity(), d);
       shift[p.name] = d;
     }
+    if (!selected(trial)) continue;
     const Cloud cloud = synthetic_scan(panel().parts, s);
+    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
+      const Vec3 tc = pl.base_T_cad * kPanelCentre;
+      std::fprintf(stderr, "true centre %.3f %.3f %.3f\n", tc.x(), tc.y(), tc.z());
+    }
     const Result r = localiser().locate(cloud, pl.base_T_camera);
     EXPECT_TRUE(r.ok()) << r.reason;
     const Errors e = errors(r.base_T_cad, pl.base_T_cad);
-    std::printf("trial %d: workpiece centre %.3f mm, %.4f deg, %.2f s\n", trial, e.centre_mm, e.angle_deg, r.seconds);
+    const Vec3 dc = pl.base_T_cad.inverse() * (r.base_T_cad * kPanelCentre) - kPanelCentre;
+    std::printf("trial %d: %s fitness %.3f, workpiece centre %.3f mm (CAD frame [%.3f %.3f %.3f]), %.4f deg, %.2f s\n",
+                trial, to_string(r.status), r.fitness, e.centre_mm, dc.x(), dc.y(), dc.z(), e.angle_deg, r.seconds);
     EXPECT_LT(e.centre_mm, 0.5);
     for (const auto& [name, d] : shift) {
       const PartResult* pr = r.part(name);

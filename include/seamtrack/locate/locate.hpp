@@ -4,12 +4,14 @@
 // The CAD model (one mesh per part) is sampled into a dense cloud (with the triangles'
 // normals) and voxel down-sampled; the measured RGB-D cloud is filtered (pass-through on the
 // camera's Z up to Z_d, voxel grid, background plane, radius outlier removal). A global
-// alignment (plane + principal axes hypotheses, or FPFH + RANSAC) is refined by point-to-plane
+// alignment (plane + principal axes hypotheses screened by a visibility-aware ray fit, or
+// FPFH + RANSAC) is refined by point-to-plane
 // ICP on the whole model, then by point-to-mesh ICP (exact closest points on the mesh) of the
 // reference part alone on the camera's unfiltered points: that is the workpiece pose. Each
 // other part is then matched on its own the same way (on the measured points near that part
 // that the reference part does not explain), which gives its assembly variation T_AV. Only
-// the model points that face the camera, and that no part hides, count in the fitness.
+// what the camera can see counts in the fitness: each measured point's ray is cast on the posed
+// assembly, and a part is judged on the rays that meet it first (on it, or beyond it).
 //
 // Open3D does the work (in src/locate/*.cpp only); this header uses Eigen types only.
 // Units: mm and radians. Nothing here throws.
@@ -93,7 +95,13 @@ struct PartResult {
   /// frame from its nominal place). Identity for the reference part.
   Transform variation = Transform::Identity();
   Vec3 centroid_shift_mm = Vec3::Zero();  // variation applied to the part's centroid, CAD frame
-  double fitness = 0;   // share of its camera-facing model points with a measured point near
+  /// Visibility-aware fit: of the camera's measured points whose ray meets the part (at its
+  /// pose, in the posed assembly) first, the share that lie on it (within
+  /// icp_final_distance_mm, along the ray) rather than beyond it; points in front of it
+  /// (something hides it) do not count. What min_fitness judges.
+  double fitness = 0;
+  std::size_t visible_points = 0;  // the measured points it was judged on (hits + misses)
+  double sample_fitness = 0;  // share of its camera-facing, unhidden model samples with a measured point near
   double rmse_mm = 0;
   std::size_t measured_points = 0;  // measured points it was matched on
   bool ok = false;
@@ -104,7 +112,9 @@ struct Result {
   Status status = Status::no_points;
   std::string reason;                             // why not ok; "" when ok
   Transform base_T_cad = Transform::Identity();   // the workpiece pose (its reference part)
-  double fitness = 0;      // whole assembly, each part at its own pose
+  double fitness = 0;      // whole assembly, each part at its own pose (visibility-aware, as a part's)
+  std::size_t visible_points = 0;
+  double sample_fitness = 0;  // whole assembly, share of the camera-facing model samples matched
   double rmse_mm = 0;
   double global_fitness = 0;  // of the RANSAC alignment (coarse)
   std::vector<PartResult> parts;
