@@ -119,8 +119,10 @@ config::Schema build_schema() {
   num("part_search_mm", "mm", 0.5, 200, d.part_search_mm,
       "Largest expected assembly variation of a part (per-part GICP search distance).");
   num("min_fitness", "", 0, 1, d.min_fitness,
-      "Refuse the match below this fitness (share of the camera-facing model points with a "
-      "measured point within icp_final_distance_mm).");
+      "Refuse the match (the assembly, or a part) below this fitness: of the measured points "
+      "whose camera ray meets the posed model first, the share lying on it within "
+      "icp_final_distance_mm rather than beyond it. Also the coarse stage's bar for trying "
+      "more initial hypotheses.");
   num("max_rmse_mm", "mm", 0.01, 100, d.max_rmse_mm, "Refuse the match above this inlier RMSE.");
   t.integer("localisation.seed", "", 0, 2147483647, "Seed of RANSAC (same seed, same result).")
       .def(std::to_string(d.seed));

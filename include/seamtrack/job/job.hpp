@@ -73,7 +73,7 @@ struct LocateParams {
   double icp_distance_mm = 10;          // first ICP stage; halved down to icp_final_distance_mm
   double icp_final_distance_mm = 2.5;
   double part_search_mm = 12;           // per-part: largest expected assembly variation
-  double min_fitness = 0.6;             // refuse below (share of camera-facing model points)
+  double min_fitness = 0.6;             // refuse below (visibility-aware: Result::fitness)
   double max_rmse_mm = 2.0;             // refuse above
   std::uint32_t seed = 1;               // RANSAC seed
 };
