@@ -117,6 +117,8 @@ if(SEAMTRACK_LOCATE_TEST_SOURCES AND TARGET seamtrack_locate)
   target_link_libraries(seamtrack_locate_tests PRIVATE seamtrack_locate seamtrack_job seamtrack_config seamtrack_core
                         GTest::gtest GTest::gtest_main seamtrack_warnings)
   target_compile_definitions(seamtrack_locate_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # COST: ctest -j2 starts these first (a clean build has no timing data), so that the
+  # 20-placement accuracy test (3.5 min) does not run alone at the end.
   gtest_discover_tests(seamtrack_locate_tests TEST_PREFIX "locate." DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS "locate" TIMEOUT 900)
+                       PROPERTIES LABELS "locate" TIMEOUT 900 COST 1000)
 endif()
