@@ -1,0 +1,143 @@
+#pragma once
+// The daemon's multi-weld job (issue 9, MULTI §3.2; docs/jobs.md "The daemon runs a job"):
+// the welds as the localisation placed them, run one after another as supervised phases of
+// the tracking pipeline on the cell's own backends:
+//   for each weld
+//     move   the robot from where it is to the weld's scan pose (the laser on the planned
+//            start x0, the torch at the start posture B_R_t, the tool point the weld's pitch
+//            off the seam): transit_waypoints (lift, across above the workpiece's top at the
+//            clearance height, down to the approach point on the sphere of eq. 25) and the
+//            scan pose, flown by a move pipeline (PipelineConfig::move_waypoints, MOVING,
+//            the arc off, camera and robot watched by the supervisor);
+//     track  a tracking pipeline with the weld's torch angles (alpha, beta, d) and its
+//            posture change at x_m: APPROACH (creeping along the seam until the look-ahead
+//            buffer holds the start), TRACKING with the arc on, FINISHING, FINISHED with
+//            the arc off where the plates end.
+// Each phase is one Pipeline on the same camera, robot and welder; the next is built and
+// started when the current one is FINISHED and stopped. The first FAULT ends the job: it
+// stays latched in that phase's pipeline (arc off, robot stopped) until the owner stops
+// the runner.
+//
+// Not a real-time path: poll() is called by the owner's thread (the daemon's main loop, a
+// test's observer; never a lockstep participant), and building a phase allocates, between
+// phases, with the robot at rest. The phases' own threads are the real-time ones.
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/job_motion.hpp"
+#include "seamtrack/core/trajectory.hpp"
+#include "seamtrack/runtime/pipeline.hpp"
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace seamtrack::runtime {
+
+/// One weld as the controller plans it (base frame): where the localisation put it.
+struct JobWeldPlan {
+  std::string name;
+  config::JointType joint = config::JointType::fillet;
+  Vec3 planned_start_mm = Vec3::Zero();   // x0 from the localisation
+  Vec3 scan_direction = Vec3::UnitX();    // Gamma (any length > 0)
+  Mat3 start_posture = Mat3::Identity();  // B_R_t at the start (eq. 24); X should lie along Gamma
+  /// alpha, beta, d of the weld (the job file's); nullopt: the cell's tracking angles.
+  std::optional<TorchAngles> torch;
+  /// The posture change (MULTI Fig. 9): x_m where the localisation put it (base frame) and
+  /// the angles after it. Tracking switches where its path passes x_m
+  /// (PathBuilderConfig::change_point_mm).
+  struct PostureChange {
+    Vec3 at_mm = Vec3::Zero();
+    TorchAngles after;
+  };
+  std::optional<PostureChange> posture_change;
+};
+
+struct JobRunnerConfig {
+  TransitConfig transit;            // up / plane_point_mm: the localised workpiece's top
+  double move_speed_mm_s = 60;      // the moves' speed (<= the cell's robot limit)
+  double posture_blend_mm = 10;     // the posture change's blend (PathBuilderConfig::change_blend_mm)
+  double robot_state_timeout_s = 1; // a phase that cannot read where the robot is fails after this
+  /// Called on every phase's PipelineConfig before its pipeline is built (tests, the
+  /// simulated cell's fault hook).
+  std::function<void(PipelineConfig&)> tweak;
+};
+
+enum class JobStep : std::uint8_t { move, track };
+const char* to_string(JobStep s);  // "move", "track"
+
+/// One phase as it ended (or as it is, for the current one).
+struct JobPhaseReport {
+  std::size_t weld = 0;
+  JobStep step = JobStep::move;
+  std::string state;                // the pipeline's state name at its end: FINISHED, FAULT
+  std::string fault;                // FaultInfo::name() when it faulted
+  std::string fault_detail;
+  double started_s = 0, ended_s = -1;  // clock time
+  PipelineMetrics metrics;
+  double max_deviation_mm = 0;      // tracking: the supervisor's deviation of the tool from the path
+};
+
+class JobRunner {
+ public:
+  /// Starts a phase's pipeline (its threads); default: FreeThreads (the wall clock). A
+  /// lockstep test reserves its gate around it.
+  using Starter = std::function<void(Pipeline&)>;
+
+  /// Throws std::invalid_argument on an empty job or a weld whose scan direction is zero or
+  /// not finite (start-up). The backends must be open and started (the camera) and
+  /// connected (robot, welder); they must outlive the runner.
+  JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
+            hal::Welder& welder, std::vector<JobWeldPlan> welds, JobRunnerConfig config, Starter starter = {});
+  ~JobRunner();
+  JobRunner(const JobRunner&) = delete;
+  JobRunner& operator=(const JobRunner&) = delete;
+
+  enum class Status : std::uint8_t { running, finished, failed };
+  /// Once per owner's turn: starts the first phase, or the next one when the current phase
+  /// has FINISHED (its pipeline stopped first). A phase that cannot be built (no robot state
+  /// within robot_state_timeout_s, a bad configuration) fails the job with error().
+  Status poll();
+  Status status() const { return status_; }
+  /// The current phase's pipeline (nullptr before the first or after the job finished).
+  Pipeline* pipeline() const { return pipeline_.get(); }
+  std::size_t weld_index() const { return weld_; }
+  std::size_t weld_count() const { return welds_.size(); }
+  const JobWeldPlan& weld(std::size_t i) const { return welds_.at(i); }
+  JobStep step() const { return step_; }
+  /// Every phase begun so far, the current one last (its state as of the last poll).
+  const std::vector<JobPhaseReport>& phases() const { return phases_; }
+  /// Why the job failed when it was not a pipeline's fault (a phase could not be built).
+  const std::string& error() const { return error_; }
+  /// Stops the current pipeline (arc off and robot stopped by its supervisor first). The
+  /// runner is then done: poll() starts nothing more.
+  void stop();
+
+  /// The phase's pipeline configuration (for tests and the log): the move's waypoints
+  /// from `from`, or the weld's tracking settings.
+  PipelineConfig phase_config(std::size_t weld, JobStep step, const Transform& from) const;
+
+ private:
+  bool start_phase(std::size_t weld, JobStep step);
+  void close_phase();
+
+  config::CellConfig cell_;
+  hal::Clock& clock_;
+  hal::Camera& camera_;
+  hal::Robot& robot_;
+  hal::Welder& welder_;
+  std::vector<JobWeldPlan> welds_;
+  JobRunnerConfig cfg_;
+  Starter starter_;
+  std::unique_ptr<Pipeline> pipeline_;
+  std::vector<JobPhaseReport> phases_;
+  std::size_t weld_ = 0;
+  JobStep step_ = JobStep::move;
+  Status status_ = Status::running;
+  bool begun_ = false, stopped_ = false;
+  double waiting_since_s_ = -1;  // waiting for a robot state to build a move from
+  std::string error_;
+};
+
+}  // namespace seamtrack::runtime

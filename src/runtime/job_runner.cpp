@@ -1,0 +1,180 @@
+#include "seamtrack/runtime/job_runner.hpp"
+
+#include "seamtrack/runtime/job_sim.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace seamtrack::runtime {
+
+const char* to_string(JobStep s) {
+  switch (s) {
+    case JobStep::move: return "move";
+    case JobStep::track: return "track";
+  }
+  return "?";
+}
+
+namespace {
+
+double standoff_mm(const config::CellConfig& cell, const JobWeldPlan& w) {
+  return w.torch ? w.torch->pitch_mm : cell.tracking.pitch_mm;
+}
+
+}  // namespace
+
+JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
+                     hal::Welder& welder, std::vector<JobWeldPlan> welds, JobRunnerConfig config, Starter starter)
+    : cell_(cell),
+      clock_(clock),
+      camera_(camera),
+      robot_(robot),
+      welder_(welder),
+      welds_(std::move(welds)),
+      cfg_(std::move(config)),
+      starter_(std::move(starter)) {
+  if (welds_.empty()) throw std::invalid_argument("the job has no welds");
+  for (const JobWeldPlan& w : welds_) {
+    const std::string name = w.name.empty() ? "a weld" : w.name;
+    if (!w.scan_direction.allFinite() || !(w.scan_direction.norm() > 0))
+      throw std::invalid_argument(name + ": the scan direction is zero or not finite");
+    if (!w.planned_start_mm.allFinite() || !w.start_posture.allFinite())
+      throw std::invalid_argument(name + ": the planned start or the start posture is not finite");
+  }
+  if (!laser_look_ahead_mm(cell_).has_value())
+    throw std::invalid_argument("the laser plane does not cut the tool's X axis: no scan pose to put the laser on x0");
+  if (!starter_) {
+    starter_ = [](Pipeline& p) {
+      FreeThreads free;
+      p.start(free);
+    };
+  }
+}
+
+JobRunner::~JobRunner() { stop(); }
+
+PipelineConfig JobRunner::phase_config(std::size_t i, JobStep step, const Transform& from) const {
+  const JobWeldPlan& w = welds_.at(i);
+  config::CellConfig cell = cell_;
+  cell.joint.type = w.joint;
+  PipelineConfig pc = PipelineConfig::from_cell(cell);
+  if (step == JobStep::move) {
+    const Transform scan = scan_pose(cell_, w.start_posture, w.planned_start_mm, standoff_mm(cell_, w));
+    // transit_waypoints ends on the approach point above the scan pose (eq. 25); the scan
+    // pose itself is reached from there along the torch axis.
+    pc.move_waypoints = transit_waypoints(from, scan, cfg_.transit);
+    pc.move_waypoints.push_back(scan);
+    pc.move.speed_mm_s = std::min(cfg_.move_speed_mm_s, pc.law.max_speed_mm_s);
+  } else {
+    if (w.torch) pc.path.torch = *w.torch;
+    if (w.posture_change) {
+      pc.path.change_point_mm = w.posture_change->at_mm;  // where the path passes x_m
+      pc.path.torch_after = w.posture_change->after;
+      pc.path.change_blend_mm = cfg_.posture_blend_mm;
+    }
+  }
+  if (cfg_.tweak) cfg_.tweak(pc);
+  return pc;
+}
+
+bool JobRunner::start_phase(std::size_t i, JobStep step) {
+  Transform from = Transform::Identity();
+  if (step == JobStep::move) {
+    // Where the robot is now: the move's first waypoints lift off from there.
+    hal::RobotState rs;
+    if (!robot_.latest_state(rs) || !rs.base_T_tool.matrix().allFinite()) {
+      const double now = clock_.now_s();
+      if (waiting_since_s_ < 0) waiting_since_s_ = now;
+      if (now - waiting_since_s_ < cfg_.robot_state_timeout_s) return true;  // again next turn
+      error_ = welds_[i].name + ": no robot state within " + std::to_string(cfg_.robot_state_timeout_s) +
+               " s to fly the move from";
+      return false;
+    }
+    waiting_since_s_ = -1;
+    from = rs.base_T_tool;
+  }
+  std::unique_ptr<Pipeline> p;
+  try {
+    p = std::make_unique<Pipeline>(phase_config(i, step, from), clock_, camera_, robot_, welder_);
+  } catch (const std::exception& e) {
+    error_ = welds_[i].name + " (" + to_string(step) + "): " + e.what();
+    return false;
+  }
+  starter_(*p);
+  pipeline_ = std::move(p);
+  weld_ = i;
+  step_ = step;
+  JobPhaseReport r;
+  r.weld = i;
+  r.step = step;
+  r.state = to_string(pipeline_->state());
+  r.started_s = clock_.now_s();
+  phases_.push_back(r);
+  return true;
+}
+
+void JobRunner::close_phase() {
+  if (!pipeline_) return;
+  pipeline_->stop();
+  JobPhaseReport& r = phases_.back();
+  const PipelineState s = pipeline_->state();
+  r.state = to_string(s);
+  r.ended_s = clock_.now_s();
+  r.metrics = pipeline_->metrics();
+  if (s == PipelineState::fault) {
+    const FaultInfo fi = pipeline_->fault_info();
+    r.fault = fi.name();
+    r.fault_detail = fi.detail();
+  }
+}
+
+JobRunner::Status JobRunner::poll() {
+  if (status_ != Status::running || stopped_) return status_;
+  if (!pipeline_) {
+    if (begun_ && waiting_since_s_ < 0) return status_;  // between phases only inside poll()
+    begun_ = true;
+    if (!start_phase(weld_, step_)) status_ = Status::failed;
+    return status_;
+  }
+  Pipeline& p = *pipeline_;
+  const PipelineState s = p.state();
+  JobPhaseReport& r = phases_.back();
+  r.state = to_string(s);
+  if (step_ == JobStep::track) r.max_deviation_mm = std::max(r.max_deviation_mm, p.safety().deviation_mm);
+  if (s == PipelineState::fault) {
+    if (p.fault_latched() || p.fault() != PipelineFault::none) {
+      const FaultInfo fi = p.fault_info();
+      r.fault = fi.name();
+      r.fault_detail = fi.detail();
+    }
+    status_ = Status::failed;  // latched in that pipeline until stop()
+    return status_;
+  }
+  if (s != PipelineState::finished) return status_;
+  // The phase is done: the next one, on the same backends.
+  close_phase();
+  pipeline_.reset();
+  std::size_t next_weld = weld_;
+  JobStep next_step = JobStep::track;
+  if (step_ == JobStep::track) {
+    next_weld = weld_ + 1;
+    next_step = JobStep::move;
+  }
+  if (next_weld >= welds_.size()) {
+    status_ = Status::finished;
+    return status_;
+  }
+  weld_ = next_weld;
+  step_ = next_step;
+  if (!start_phase(next_weld, next_step)) status_ = Status::failed;
+  return status_;
+}
+
+void JobRunner::stop() {
+  if (stopped_) return;
+  stopped_ = true;
+  if (pipeline_) close_phase();
+}
+
+}  // namespace seamtrack::runtime

@@ -1,0 +1,262 @@
+// The daemon's job runner (issue 9): three fillet welds of one cell, each flown to its scan
+// pose by a supervised move and tracked by a tracking pipeline, one after another on the same
+// simulated camera, robot and welder, in lockstep. The tool's TRUE pose is compared with the
+// true tracking targets of the weld being tracked; the arc must never burn in a move.
+#include "seamtrack/hal/factory.hpp"
+#include "seamtrack/runtime/job_runner.hpp"
+#include "seamtrack/runtime/lockstep_clock.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
+#include "seamtrack/sim/workpiece.hpp"
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <limits>
+#include <numbers>
+
+using namespace seamtrack;
+using namespace seamtrack::runtime;
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+sim::WorkpieceSpec fillet(std::vector<Vec3> pts) {
+  sim::WorkpieceSpec w;
+  w.joint = config::JointType::fillet;
+  w.groove_angle_rad = 90 * kDeg;
+  w.seam_points_mm = std::move(pts);
+  return w;
+}
+
+sim::Workpiece workpiece_of(const sim::WorkpieceSpec& truth) {
+  sim::JointSpec j;
+  j.type = truth.joint;
+  j.groove_angle_rad = truth.groove_angle_rad;
+  return sim::Workpiece(sim::SeamCurve(truth.seam_points_mm), j, truth.up);
+}
+
+/// The weld as the localisation placed it: the true start off by `err`, the posture turned
+/// by turn_deg about the base Z.
+JobWeldPlan planned(const std::string& name, const sim::WorkpieceSpec& truth, const Vec3& err, double turn_deg) {
+  const Transform start = workpiece_of(truth).tool_pose_on_seam(0);
+  JobWeldPlan w;
+  w.name = name;
+  w.joint = truth.joint;
+  w.planned_start_mm = start.translation() + err;
+  w.start_posture = rot_z(turn_deg * kDeg) * start.linear();
+  w.scan_direction = w.start_posture.col(0);
+  return w;
+}
+
+/// The true tracking targets of a weld, every 0.5 mm.
+std::vector<Vec3> targets(const sim::WorkpieceSpec& truth, const TorchAngles& torch) {
+  const sim::Workpiece wp = workpiece_of(truth);
+  std::vector<Vec3> out;
+  const double len = wp.curve().length();
+  for (double s = 0; s <= len; s += 0.5) out.push_back(tracking_target(wp.tool_pose_on_seam(s), torch).translation());
+  return out;
+}
+
+/// Distance from p to the polyline through pts.
+double nearest(const std::vector<Vec3>& pts, const Vec3& p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 1; i < pts.size(); ++i) {
+    const Vec3 ab = pts[i] - pts[i - 1];
+    const double u = std::clamp((p - pts[i - 1]).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+    best = std::min(best, (pts[i - 1] + u * ab - p).norm());
+  }
+  return best;
+}
+
+struct Cell {
+  config::CellConfig cell = test::sim_cell();
+  LockstepClock clock{0.0};
+  std::unique_ptr<sim::SimCell> sim;
+};
+
+/// The job's cell: weld 1 is the scenario's workpiece, the others more_workpieces; the robot
+/// starts 60 mm before weld 1's start, 40 mm up.
+void make_cell(Cell& c, const std::vector<sim::WorkpieceSpec>& truth, const std::vector<sim::Fault>& faults = {}) {
+  c.cell.joint.type = config::JointType::fillet;
+  sim::Scenario sc;
+  sc.seed = 5;
+  sc.duration_s = 1e9;
+  sc.workpiece = truth.front();
+  for (std::size_t i = 1; i < truth.size(); ++i) sc.more_workpieces.push_back(truth[i]);
+  sc.imaging.pixel_noise = 2;
+  sc.robot.start_s_mm = -60;
+  sc.robot.start_offset_mm = Vec3(0, 0, 40);
+  sc.faults = faults;
+  std::string err;
+  c.sim = sim::SimCell::create(c.cell, sc, c.clock, err);
+  ASSERT_TRUE(c.sim) << err;
+  ASSERT_TRUE(c.sim->welder().connect());
+  ASSERT_TRUE(c.sim->camera().open(hal::camera_settings(c.cell.camera)));
+  ASSERT_TRUE(c.sim->robot().connect());
+  ASSERT_TRUE(c.sim->camera().start());
+}
+
+JobRunner::Starter lockstep_starter(LockstepClock& clock) {
+  return [&clock](Pipeline& p) {
+    // Time stays where it is until every thread of the phase is reserved.
+    LockstepClock::Reservation gate = clock.reserve("gate");
+    LockstepThreads binder(clock);
+    p.start(binder);
+  };
+}
+
+struct Observed {
+  std::vector<double> max_error_mm;  // per weld, while TRACKING / FINISHING
+  std::vector<double> arc_s;         // per weld: time the welder reported the arc on
+  double arc_in_moves_s = 0;
+  double wall_s = 0;
+};
+
+/// Polls the runner every 20 ms of simulated time until it is done (bounded in wall time).
+Observed run(Cell& c, JobRunner& runner, const std::vector<std::vector<Vec3>>& truth_targets) {
+  Observed o;
+  o.max_error_mm.assign(runner.weld_count(), 0);
+  o.arc_s.assign(runner.weld_count(), 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  double last_t = c.clock.now_s();
+  while (runner.poll() == JobRunner::Status::running) {
+    o.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (o.wall_s > 90) {
+      ADD_FAILURE() << "the job did not end within 90 s of wall time (simulated " << c.clock.now_s() << " s)";
+      break;
+    }
+    if (runner.pipeline() == nullptr) {
+      // Waiting for a robot state to build the first move from: no phase's threads run time,
+      // so this thread does, for a moment.
+      ScopedParticipant me(c.clock, "observer");
+      c.clock.sleep_until(c.clock.now_s() + 0.02);
+      continue;
+    }
+    c.clock.sleep_until(c.clock.now_s() + 0.02);
+    const double t = c.clock.now_s();
+    Pipeline& p = *runner.pipeline();
+    const std::size_t w = runner.weld_index();
+    const bool arc = c.sim->welder().state(t).arc == hal::ArcState::on;
+    if (runner.step() == JobStep::move) {
+      if (arc) o.arc_in_moves_s += t - last_t;
+    } else {
+      if (arc) o.arc_s[w] += t - last_t;
+      const PipelineState s = p.state();
+      if (s == PipelineState::tracking || s == PipelineState::finishing)
+        o.max_error_mm[w] =
+            std::max(o.max_error_mm[w], nearest(truth_targets[w], c.sim->robot().true_pose_now().translation()));
+    }
+    last_t = t;
+  }
+  o.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return o;
+}
+
+const std::vector<sim::WorkpieceSpec> kTruth = {
+    fillet({Vec3(400, -60, 200), Vec3(400, 60, 200)}),
+    fillet({Vec3(460, 80, 200), Vec3(560, 80, 200)}),
+    fillet({Vec3(560, -40, 200), Vec3(470, -90, 200)}),
+};
+
+/// The localisation's error (docs/localisation.md: within 0.5 mm and 0.2 deg).
+std::vector<JobWeldPlan> plans() {
+  return {planned("weld 1", kTruth[0], Vec3(0.3, -0.2, 0.1), 0.1),
+          planned("weld 2", kTruth[1], Vec3(-0.25, 0.3, -0.1), -0.15),
+          planned("weld 3", kTruth[2], Vec3(0.2, 0.25, 0), 0.1)};
+}
+
+JobRunnerConfig runner_config() {
+  JobRunnerConfig rc;
+  rc.transit.plane_point_mm = Vec3(0, 0, 200);  // the plate's top
+  rc.transit.clearance_mm = 50;
+  return rc;
+}
+
+}  // namespace
+
+TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
+  Cell c;
+  make_cell(c, kTruth);
+  ASSERT_TRUE(c.sim);
+  JobRunner runner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
+                   lockstep_starter(c.clock));
+  std::vector<std::vector<Vec3>> tt;
+  const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
+  for (const auto& t : kTruth) tt.push_back(targets(t, torch));
+  const Observed o = run(c, runner, tt);
+  std::printf("[ job runner ] %s after %.1f s simulated, %.1f s wall; arc %.3f s in moves\n",
+              runner.status() == JobRunner::Status::finished ? "finished" : "NOT finished", c.clock.now_s(), o.wall_s,
+              o.arc_in_moves_s);
+  for (const JobPhaseReport& r : runner.phases()) {
+    std::printf("[ job runner ]   %s %s: %s%s%s, %.1f -> %.1f s, %llu frames (%llu valid), %llu commands\n",
+                runner.weld(r.weld).name.c_str(), to_string(r.step), r.state.c_str(), r.fault.empty() ? "" : " ",
+                r.fault_detail.c_str(), r.started_s, r.ended_s, static_cast<unsigned long long>(r.metrics.frames),
+                static_cast<unsigned long long>(r.metrics.frames_valid),
+                static_cast<unsigned long long>(r.metrics.commands));
+  }
+  for (std::size_t i = 0; i < kTruth.size(); ++i)
+    std::printf("[ job runner ]   weld %zu: tracking error max %.3f mm (true tool vs true targets), arc %.1f s\n", i + 1,
+                o.max_error_mm[i], o.arc_s[i]);
+  EXPECT_EQ(runner.status(), JobRunner::Status::finished) << runner.error();
+  ASSERT_EQ(runner.phases().size(), 6u);  // move, track per weld
+  for (std::size_t k = 0; k < runner.phases().size(); ++k) {
+    const JobPhaseReport& r = runner.phases()[k];
+    EXPECT_EQ(r.weld, k / 2);
+    EXPECT_EQ(r.step, k % 2 == 0 ? JobStep::move : JobStep::track);
+    EXPECT_EQ(r.state, "FINISHED") << runner.weld(r.weld).name << " " << to_string(r.step) << ": " << r.fault_detail;
+    EXPECT_GT(r.metrics.frames, 10u);  // the camera ran, watched, in every phase
+  }
+  EXPECT_EQ(o.arc_in_moves_s, 0.0) << "the arc burned in a move";
+  for (std::size_t i = 0; i < kTruth.size(); ++i) {
+    EXPECT_GT(o.arc_s[i], 5.0) << "weld " << i + 1;  // 100-120 mm at 8 mm/s, arc on
+    EXPECT_LT(o.max_error_mm[i], 0.6) << "weld " << i + 1;
+  }
+  EXPECT_EQ(c.sim->welder().state(c.clock.now_s()).arc, hal::ArcState::off);
+}
+
+TEST(JobRunner, AFaultInAWeldEndsTheJobLatchedWithTheArcOff) {
+  // The camera stops while weld 2 is tracked: Flag_cam latches in that phase, the arc goes
+  // off, and no further phase starts.
+  Cell c;
+  // Weld 1 takes ~25 s with its move; the fault at 33 s falls in weld 2's move or track.
+  sim::Fault stop;
+  stop.type = sim::FaultType::camera_disconnect;
+  stop.at_s = 33;
+  make_cell(c, kTruth, {stop});
+  ASSERT_TRUE(c.sim);
+  JobRunner runner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
+                   lockstep_starter(c.clock));
+  std::vector<std::vector<Vec3>> tt;
+  const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
+  for (const auto& t : kTruth) tt.push_back(targets(t, torch));
+  (void)run(c, runner, tt);
+  ASSERT_EQ(runner.status(), JobRunner::Status::failed) << runner.error();
+  const JobPhaseReport& last = runner.phases().back();
+  std::printf("[ job runner ] camera lost at 33 s: %s %s %s (%s) at %.2f s\n", runner.weld(last.weld).name.c_str(),
+              to_string(last.step), last.state.c_str(), last.fault_detail.c_str(), c.clock.now_s());
+  EXPECT_EQ(last.weld, 1u);
+  EXPECT_EQ(last.state, "FAULT");
+  EXPECT_NE(last.fault_detail.find("Flag_cam"), std::string::npos) << last.fault_detail;
+  ASSERT_NE(runner.pipeline(), nullptr);
+  EXPECT_TRUE(runner.pipeline()->fault_latched());
+  EXPECT_EQ(runner.poll(), JobRunner::Status::failed);  // nothing more starts
+  runner.stop();
+  EXPECT_EQ(c.sim->welder().state(c.clock.now_s()).arc, hal::ArcState::off);
+  EXPECT_LT(c.sim->robot().velocity().linear_mm_s.norm(), 1e-3);
+}
+
+TEST(JobRunner, ABadPlanIsRefusedAtStartUp) {
+  Cell c;
+  make_cell(c, kTruth);
+  ASSERT_TRUE(c.sim);
+  std::vector<JobWeldPlan> bad = plans();
+  bad[1].scan_direction = Vec3::Zero();
+  EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), bad, runner_config()),
+               std::invalid_argument);
+  EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), {}, runner_config()),
+               std::invalid_argument);
+}
