@@ -61,6 +61,10 @@ if(TEST program.locate)
   # One localisation: ~7 s single-threaded Release (measured 9 s for the whole script).
   set_tests_properties(program.locate PROPERTIES TIMEOUT 180)
 endif()
+if(TEST program.daemon_job)
+  # A localisation, then one weld's move and track on the wall clock (~60 s).
+  set_tests_properties(program.daemon_job PROPERTIES TIMEOUT 300)
+endif()
 if(TEST program.sim_job)
   # A localisation and three welds tracked in lockstep (docs/jobs.md).
   set_tests_properties(program.sim_job PROPERTIES TIMEOUT 600)

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
 
 namespace seamtrack {
 
@@ -97,6 +100,29 @@ std::optional<Transform> pose_at(std::span<const StampedPose> h, double t, doubl
   const double dt = b.t_s - a.t_s;
   if (!(dt > 0)) return b.pose;
   return interpolate(a.pose, b.pose, (t - a.t_s) / dt);
+}
+
+bool parse_pose_text(const std::string& text, Transform& out, std::string& error) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      error = "'" + item + "' is not a number";
+      return false;
+    }
+  }
+  if (v.size() != 6) {
+    error = "expected 6 numbers X,Y,Z,RX,RY,RZ (mm, deg), got " + std::to_string(v.size());
+    return false;
+  }
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  out = transform_from_xyzrpy({v[0], v[1], v[2], v[3] * kDeg, v[4] * kDeg, v[5] * kDeg});
+  return true;
 }
 
 }  // namespace seamtrack

@@ -7,6 +7,14 @@
 
 #include <CLI/CLI.hpp>
 
+#if SEAMTRACK_HAVE_LOCATE
+#include "seamtrack/job/job.hpp"
+#include "seamtrack/locate/file_depth_camera.hpp"
+#include "seamtrack/locate/locate.hpp"
+
+#include <numbers>
+#endif
+
 #include <atomic>
 #include <csignal>
 #include <iostream>
@@ -18,6 +26,90 @@ static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler stores
 
 extern "C" void on_signal(int) { g_stop.store(true, std::memory_order_release); }
 extern "C" void on_hangup(int) { g_reload.store(true, std::memory_order_release); }
+
+struct JobArgs {
+  std::string job, cloud, camera_pose;
+  int max_welds = 0;
+};
+
+#if SEAMTRACK_HAVE_LOCATE
+/// --job: the workpiece localised in the measured cloud (MULTI §3.2.2, ASSY), its welds
+/// placed with their parts; false (logged) when a file is bad or the match is refused.
+bool localise_job(const JobArgs& a, seamtrack::runtime::DaemonJob& out) {
+  using namespace seamtrack;
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  const job::JobLoad jl = job::load_job(a.job);
+  if (!jl.ok()) {
+    spdlog::error("--job {}: not a valid job:", a.job);
+    for (const auto& e : jl.errors) spdlog::error("  {}", e.to_string());
+    return false;
+  }
+  const job::Job& job = *jl.job;
+  Transform base_T_camera = Transform::Identity();
+  if (std::string err; !a.camera_pose.empty() && !parse_pose_text(a.camera_pose, base_T_camera, err)) {
+    spdlog::error("--camera-pose: {}", err);
+    return false;
+  }
+  locate::FileDepthCamera camera(a.cloud);
+  const hal::DepthGrab grab = camera.grab_cloud(1.0);
+  if (!grab.ok) {
+    spdlog::error("--cloud: {}", grab.error);
+    return false;
+  }
+  auto made = locate::Localiser::from_job(job);
+  if (!made.localiser) {
+    spdlog::error("--job {}: {}", a.job, made.error);
+    return false;
+  }
+  const locate::Localiser& loc = *made.localiser;
+  const locate::Result r = loc.locate(grab.points_mm, base_T_camera);
+  const XyzRxRyRz pose = xyzrpy_from_transform(r.base_T_cad);
+  spdlog::info("job '{}' localised in {:.2f} s: {}{}{}; fitness {:.3f}, rmse {:.3f} mm; pose [{:.2f}, {:.2f}, {:.2f}] mm "
+               "[{:.3f}, {:.3f}, {:.3f}] deg",
+               job.name, r.seconds, locate::to_string(r.status), r.reason.empty() ? "" : ": ", r.reason, r.fitness,
+               r.rmse_mm, pose.x_mm, pose.y_mm, pose.z_mm, pose.rx_rad / kDeg, pose.ry_rad / kDeg, pose.rz_rad / kDeg);
+  for (const locate::PartResult& p : r.parts)
+    if (!p.reference)
+      spdlog::info("  part {}: {}, shifted [{:.2f}, {:.2f}, {:.2f}] mm from its CAD place", p.name,
+                   p.ok ? "ok" : "not matched", p.centroid_shift_mm.x(), p.centroid_shift_mm.y(),
+                   p.centroid_shift_mm.z());
+  if (!r.ok()) {
+    spdlog::error("--job {}: the localisation was refused: no job to run", a.job);
+    return false;
+  }
+  const std::vector<locate::WeldInBase> placed = locate::welds_in_base(job, r);
+  out.name = job.name;
+  out.welds.clear();
+  for (std::size_t i = 0; i < placed.size() && (a.max_welds <= 0 || static_cast<int>(i) < a.max_welds); ++i) {
+    const job::Weld& w = job.welds[i];
+    runtime::JobWeldPlan p;
+    p.name = w.name;
+    p.joint = w.joint;
+    p.planned_start_mm = placed[i].start_mm;
+    p.scan_direction = placed[i].scan_direction;
+    p.start_posture = placed[i].start_posture;
+    p.torch = TorchAngles{w.travel_angle_rad, w.work_angle_rad, w.pitch_mm};
+    if (w.posture_change && placed[i].posture_change_mm) {
+      const job::PostureChange& c = *w.posture_change;
+      p.posture_change = runtime::JobWeldPlan::PostureChange{
+          *placed[i].posture_change_mm, TorchAngles{c.travel_angle_rad, c.work_angle_rad, c.pitch_mm}};
+    }
+    spdlog::info("  weld {}: x0 [{:.2f}, {:.2f}, {:.2f}] mm, x1 [{:.2f}, {:.2f}, {:.2f}] mm", w.name, p.planned_start_mm.x(),
+                 p.planned_start_mm.y(), p.planned_start_mm.z(), placed[i].end_mm.x(), placed[i].end_mm.y(),
+                 placed[i].end_mm.z());
+    out.welds.push_back(p);
+  }
+  // The moves between welds cross 30 mm above the whole workpiece as localised: the top of
+  // the model's bounding box along the CAD Z (the tallest part), the CAD Z being its up.
+  double top = -1e18;
+  for (const locate::PartModel& m : loc.parts())
+    for (const Vec3& v : m.mesh.vertices) top = std::max(top, v.z());
+  out.runner.transit.up = r.base_T_cad.linear().col(2);
+  out.runner.transit.plane_point_mm = r.base_T_cad * Vec3(0, 0, top);
+  out.runner.transit.clearance_mm = 30;
+  return !out.welds.empty();
+}
+#endif
 
 }  // namespace
 
@@ -41,6 +133,18 @@ int main(int argc, char** argv) {
   app.add_flag("--start", run.start, "Start the job at once (as `seamtrack ctl start`); else wait IDLE for it");
   app.add_flag("--once", run.once,
                "Exit when the first job ends: 0 the seam finished or a stop was asked, 3 a fault");
+  JobArgs job;
+  auto* job_opt = app.add_option("--job", job.job,
+                                 "A multi-weld job (YAML, docs/jobs.md): localised at start-up in --cloud, each start "
+                                 "runs its welds")
+                      ->type_name("FILE");
+  app.add_option("--cloud", job.cloud, "With --job: the measured point cloud of the workpiece (PLY or PCD)")
+      ->type_name("FILE")
+      ->needs(job_opt);
+  app.add_option("--camera-pose", job.camera_pose,
+                 "With --job: the RGB-D camera's pose in the robot base, X,Y,Z,RX,RY,RZ (mm, deg)")
+      ->needs(job_opt);
+  app.add_option("--welds", job.max_welds, "With --job: only its first N welds (default all)")->needs(job_opt);
   CLI11_PARSE(app, argc, argv);
 
   if (!check_path.empty()) return seamtrack::check_config(check_path, std::cout, std::cerr);
@@ -83,6 +187,25 @@ int main(int argc, char** argv) {
   sigemptyset(&hup.sa_mask);
   sigaction(SIGHUP, &hup, nullptr);
   run.config_path = config_path;
+  if (!job.job.empty()) {
+#if SEAMTRACK_HAVE_LOCATE
+    if (job.cloud.empty()) {
+      spdlog::error("--job needs --cloud FILE: the measured cloud to localise the workpiece in");
+      seamtrack::logging::shutdown();
+      return 1;
+    }
+    seamtrack::runtime::DaemonJob dj;
+    if (!localise_job(job, dj)) {
+      seamtrack::logging::shutdown();
+      return 1;
+    }
+    run.job = std::move(dj);
+#else
+    spdlog::error("--job: this build has no localisation (Open3D was not found: apt install libopen3d-dev)");
+    seamtrack::logging::shutdown();
+    return 1;
+#endif
+  }
   const int rc = seamtrack::runtime::run_daemon(cfg, run, g_stop, g_reload);
   seamtrack::logging::shutdown();
   return rc;

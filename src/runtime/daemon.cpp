@@ -66,11 +66,16 @@ double mono_s() {
 struct Job {
   RunClock clock;
   hal::Backends dev;
-  std::unique_ptr<Pipeline> pipeline;
+  std::unique_ptr<Pipeline> pipeline;      // one seam; or
+  std::unique_ptr<JobRunner> runner;       // a multi-weld job: its current phase's pipeline
   PipelineState last = PipelineState::idle;
+  std::size_t last_phase = 0;              // phases of the runner whose end is logged
+  std::size_t logged_start = 0;            // phases of the runner whose start is logged
   bool fault_reported = false;
   bool emergency = false;
+  Pipeline* current() const { return runner ? runner->pipeline() : pipeline.get(); }
   ~Job() {
+    if (runner) runner->stop();
     if (pipeline) pipeline->stop();
     if (dev.camera) dev.camera->stop();
   }
@@ -159,7 +164,8 @@ class Daemon {
     {
       std::lock_guard lk(m_);
       if (job_) {
-        const bool faulted = job_->pipeline->state() == PipelineState::fault;
+        const Pipeline* p = job_->current();
+        const bool faulted = p != nullptr && p->state() == PipelineState::fault;
         end_job(asked ? "SIGTERM" : "the end of the run");
         if (faulted && opt_.once) rc = kDaemonFault;
       }
@@ -220,52 +226,124 @@ class Daemon {
       err = "camera: " + s.message;
       return false;
     }
-    PipelineConfig pc = PipelineConfig::from_cell(cell_);
     // The simulated cell's scripted thread_stall faults (the fault matrix, the watchdog test).
+    std::function<double(int, double)> stall;
     if (cell_.camera.backend == config::CameraBackend::sim && job->dev.owner) {
-      pc.stall_until = static_cast<const sim::SimCell*>(job->dev.owner.get())->faults().stall_hook();
+      stall = static_cast<const sim::SimCell*>(job->dev.owner.get())->faults().stall_hook();
     }
-    try {
-      job->pipeline = std::make_unique<Pipeline>(pc, job->clock, *d.camera, *d.robot, *d.welder);
-    } catch (const std::exception& e) {
-      err = std::string("pipeline: ") + e.what();
-      return false;
+    if (opt_.job) {
+      JobRunnerConfig rc = opt_.job->runner;
+      rc.tweak = [stall, user = rc.tweak](PipelineConfig& pc) {
+        if (user) user(pc);
+        pc.stall_until = stall;
+      };
+      try {
+        job->runner = std::make_unique<JobRunner>(cell_, job->clock, *d.camera, *d.robot, *d.welder,
+                                                  opt_.job->welds, rc);
+      } catch (const std::exception& e) {
+        err = std::string("job: ") + e.what();
+        return false;
+      }
+      if (job->runner->poll() == JobRunner::Status::failed) {
+        err = "job: " + job->runner->error();
+        return false;
+      }
+    } else {
+      PipelineConfig pc = PipelineConfig::from_cell(cell_);
+      pc.stall_until = stall;
+      try {
+        job->pipeline = std::make_unique<Pipeline>(pc, job->clock, *d.camera, *d.robot, *d.welder);
+      } catch (const std::exception& e) {
+        err = std::string("pipeline: ") + e.what();
+        return false;
+      }
+      FreeThreads binder;
+      job->pipeline->start(binder);
     }
-    FreeThreads binder;
-    job->pipeline->start(binder);
-    job->last = job->pipeline->state();
+    // A multi-weld job waiting for the robot's first state to fly from is MOVING already.
+    job->last = job->current() ? job->current()->state()
+                               : (job->runner ? PipelineState::moving : PipelineState::idle);
     job_ = std::move(job);
     job_start_ = mono_s();
     job_started_ = true;
     last_fault_.clear();
     last_fault_detail_.clear();
     ended_state_.clear();
-    spdlog::info("job started: tracking a {} joint at {} mm/s (camera {}, robot {}, welder {})",
-                 config::to_string(cell_.joint.type), cell_.tracking.travel_speed_mm_s,
-                 config::to_string(cell_.camera.backend), config::to_string(cell_.robot.backend),
-                 config::to_string(cell_.welder.backend));
+    if (opt_.job) {
+      spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", opt_.job->name,
+                   opt_.job->welds.size(), config::to_string(cell_.camera.backend),
+                   config::to_string(cell_.robot.backend), config::to_string(cell_.welder.backend));
+      log_phases();
+    } else {
+      spdlog::info("job started: tracking a {} joint at {} mm/s (camera {}, robot {}, welder {})",
+                   config::to_string(cell_.joint.type), cell_.tracking.travel_speed_mm_s,
+                   config::to_string(cell_.camera.backend), config::to_string(cell_.robot.backend),
+                   config::to_string(cell_.welder.backend));
+    }
     spdlog::info("state IDLE -> {}", to_string(job_->last));
     return true;
+  }
+
+  /// A multi-weld job: one line per phase begun or ended since the last call.
+  void log_phases() {
+    Job& j = *job_;
+    const auto& ph = j.runner->phases();
+    for (std::size_t k = 0; k < ph.size(); ++k) {
+      const JobPhaseReport& r = ph[k];
+      const JobWeldPlan& w = j.runner->weld(r.weld);
+      if (k + 1 < ph.size() || (r.ended_s >= 0 && k >= j.last_phase)) {
+        if (k < j.last_phase) continue;
+        spdlog::info("job: weld {}/{} {}: {} {} after {:.1f} s ({} frames, {} valid)", r.weld + 1,
+                     j.runner->weld_count(), w.name, to_string(r.step), r.state, r.ended_s - r.started_s,
+                     r.metrics.frames, r.metrics.frames_valid);
+        j.last_phase = k + 1;
+      }
+    }
+    if (!ph.empty() && ph.back().ended_s < 0 && j.logged_start != ph.size()) {
+      const JobPhaseReport& r = ph.back();
+      const JobWeldPlan& w = j.runner->weld(r.weld);
+      if (r.step == JobStep::move) {
+        spdlog::info("job: weld {}/{} {}: move to the scan pose (laser on x0 [{:.1f}, {:.1f}, {:.1f}] mm), arc off",
+                     r.weld + 1, j.runner->weld_count(), w.name, w.planned_start_mm.x(), w.planned_start_mm.y(),
+                     w.planned_start_mm.z());
+      } else {
+        spdlog::info("job: weld {}/{} {}: track, arc on once on the seam", r.weld + 1, j.runner->weld_count(), w.name);
+      }
+      j.logged_start = ph.size();
+    }
   }
 
   /// Stops the job (arc off and robot stopped first, by the supervisor), joins its threads,
   /// logs the summary and closes the backends.
   void end_job(const char* why) {
     if (!job_) return;
-    Pipeline& p = *job_->pipeline;
-    const PipelineState before = p.state();
+    const PipelineState before = job_state();
     const double t = job_->clock.now_s();
-    p.stop();
-    const PipelineMetrics m = p.metrics();
-    const FaultInfo fi = p.fault_info();
-    if (before != PipelineState::fault && before != PipelineState::finished) {
-      spdlog::info("stopped by {} in {}: arc off {:.3f} ms and robot stop {:.3f} ms after the request{}", why,
-                   to_string(before), fi.arc_off_after_ms, fi.robot_stop_after_ms,
-                   fi.by_supervisor ? "" : " (from the main thread: the supervisor did not answer)");
+    Pipeline* pp = job_->current();
+    if (pp != nullptr) {
+      Pipeline& p = *pp;
+      p.stop();
+      const PipelineMetrics m = p.metrics();
+      const FaultInfo fi = p.fault_info();
+      if (before != PipelineState::fault && before != PipelineState::finished) {
+        spdlog::info("stopped by {} in {}: arc off {:.3f} ms and robot stop {:.3f} ms after the request{}", why,
+                     to_string(before), fi.arc_off_after_ms, fi.robot_stop_after_ms,
+                     fi.by_supervisor ? "" : " (from the main thread: the supervisor did not answer)");
+      }
+      spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
+                   before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
+                   t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
     }
-    spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
-                 before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
-                 t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
+    if (job_->runner) {
+      job_->runner->stop();
+      log_phases();
+      std::size_t welded = 0;
+      for (const JobPhaseReport& r : job_->runner->phases())
+        if (r.step == JobStep::track && r.state == "FINISHED") ++welded;
+      spdlog::info("job '{}' {} after {:.1f} s: {} of {} welds finished", opt_.job->name,
+                   before == PipelineState::finished ? "FINISHED" : to_string(before), t, welded,
+                   job_->runner->weld_count());
+    }
     ended_state_ = before == PipelineState::finished ? "FINISHED" : "IDLE";
     job_.reset();
     if (ended_state_ != to_string(before)) spdlog::info("state {} -> {}", to_string(before), ended_state_);
@@ -275,7 +353,29 @@ class Daemon {
   /// heartbeat. Returns false when the supervisor is not healthy (the watchdog is not fed).
   bool watch_job(bool& done, int& rc) {
     Job& j = *job_;
-    Pipeline& p = *j.pipeline;
+    if (j.runner) {
+      const JobRunner::Status st = j.runner->poll();  // the next phase when one has finished
+      log_phases();
+      if (st == JobRunner::Status::finished) {
+        spdlog::info("state {} -> FINISHED", to_string(j.last));
+        spdlog::info("the job is finished: {} welds, arc off", j.runner->weld_count());
+        end_job("the job's end");
+        done = true;
+        rc = kDaemonFinished;
+        return true;
+      }
+      if (st == JobRunner::Status::failed && j.runner->pipeline() == nullptr && !j.fault_reported) {
+        j.fault_reported = true;  // a phase could not be built: nothing moves, the arc is off
+        last_fault_ = "job_failed";
+        last_fault_detail_ = j.runner->error();
+        spdlog::error("FAULT job_failed: {}; latched until `seamtrack ctl reset`", last_fault_detail_);
+        done = true;
+        rc = opt_.once ? kDaemonFault : kDaemonFinished;
+      }
+    }
+    Pipeline* pp = j.current();
+    if (pp == nullptr) return true;
+    Pipeline& p = *pp;
     const double now = j.clock.now_s();
     bool healthy = p.supervisor_alive(now);
     if (!healthy && !j.emergency) {
@@ -297,7 +397,7 @@ class Daemon {
       done = true;
       rc = opt_.once ? kDaemonFault : kDaemonFinished;
     }
-    if (s == PipelineState::finished) {
+    if (s == PipelineState::finished && !j.runner) {
       spdlog::info("the seam is finished: arc off");
       end_job("the seam's end");
       done = true;
@@ -360,23 +460,43 @@ class Daemon {
 
   // ---- state ----
 
-  bool job_running() const { return job_ != nullptr && job_->pipeline->state() != PipelineState::fault; }
+  /// The job's state: its (current phase's) pipeline's; a multi-weld job between phases
+  /// (waiting for a robot state to fly from) is MOVING, one that could not build a phase FAULT.
+  PipelineState job_state() const {
+    if (const Pipeline* p = job_->current()) return p->state();
+    if (!job_->runner) return PipelineState::idle;
+    switch (job_->runner->status()) {
+      case JobRunner::Status::finished: return PipelineState::finished;
+      case JobRunner::Status::failed: return PipelineState::fault;
+      case JobRunner::Status::running: break;
+    }
+    return PipelineState::moving;
+  }
+
+  bool job_running() const { return job_ != nullptr && job_state() != PipelineState::fault; }
 
   std::string state_name() const {
-    if (job_) return to_string(job_->pipeline->state());
+    if (job_) return to_string(job_state());
     return ended_state_.empty() ? "IDLE" : ended_state_;
   }
 
   std::string status_key() const {
-    if (!job_) return state_name();
-    const Pipeline& p = *job_->pipeline;
-    return state_name() + (p.safety().arc_on ? " on" : " off") + (p.fault_latched() ? " fault" : "");
+    const Pipeline* p = job_ ? job_->current() : nullptr;
+    if (p == nullptr) return state_name();
+    std::string key = state_name() + (p->safety().arc_on ? " on" : " off") + (p->fault_latched() ? " fault" : "");
+    if (job_->runner) key += fmt::format(" {} {}", job_->runner->weld_index(), to_string(job_->runner->step()));
+    return key;
   }
 
   std::string status_line() const {
     std::string s = state_name();
-    if (!job_) return s;
-    const Pipeline& p = *job_->pipeline;
+    if (!job_ || job_->current() == nullptr) return s;
+    const Pipeline& p = *job_->current();
+    if (job_->runner) {
+      const JobRunner& r = *job_->runner;
+      s += fmt::format(" (weld {}/{} {}: {})", r.weld_index() + 1, r.weld_count(), r.weld(r.weld_index()).name,
+                       to_string(r.step()));
+    }
     const PipelineMetrics m = p.metrics();
     s += fmt::format(": {:.1f} s, {} frames ({} valid), arc {}", job_->clock.now_s(), m.frames, m.frames_valid,
                      p.safety().arc_on ? "on" : "off");
@@ -391,7 +511,7 @@ class Daemon {
     j["ok"] = true;
     j["state"] = state_name();
     j["cell"] = cell_.cell.name;
-    const Pipeline* p = job_ ? job_->pipeline.get() : nullptr;
+    const Pipeline* p = job_ ? job_->current() : nullptr;
     const bool latched = p != nullptr && p->fault_latched();
     const std::string fault = latched ? std::string(p->fault_info().name()) : last_fault_;
     const std::string detail = latched ? p->fault_info().detail() : last_fault_detail_;
@@ -417,6 +537,24 @@ class Daemon {
     j["deviation_mm"] = r4(p != nullptr ? p->safety().deviation_mm : 0.0);
     j["job_time_s"] = r4(job_ ? job_->clock.now_s() : 0.0);
     j["uptime_s"] = r4(mono_s() - t0_);
+    // A multi-weld job: which weld, which step (null for one seam).
+    if (opt_.job) {
+      nlohmann::ordered_json jj;
+      jj["name"] = opt_.job->name;
+      jj["welds"] = opt_.job->welds.size();
+      const JobRunner* r = job_ ? job_->runner.get() : nullptr;
+      jj["weld"] = r != nullptr ? nlohmann::ordered_json(r->weld_index() + 1) : nlohmann::ordered_json(nullptr);
+      jj["weld_name"] = r != nullptr ? nlohmann::ordered_json(r->weld(r->weld_index()).name) : nlohmann::ordered_json(nullptr);
+      jj["step"] = r != nullptr ? nlohmann::ordered_json(to_string(r->step())) : nlohmann::ordered_json(nullptr);
+      std::size_t welded = 0;
+      if (r != nullptr)
+        for (const JobPhaseReport& ph : r->phases())
+          if (ph.step == JobStep::track && ph.state == "FINISHED") ++welded;
+      jj["welds_finished"] = welded;
+      j["job"] = jj;
+    } else {
+      j["job"] = nullptr;
+    }
     return j.dump();
   }
 
@@ -460,7 +598,7 @@ class Daemon {
     std::string answer;
     if (r == Request::start) {
       if (job_) {
-        answer = reply_error(job_->pipeline->state() == PipelineState::fault
+        answer = reply_error(job_state() == PipelineState::fault
                                  ? "in FAULT (" + last_fault_detail_ + "): `seamtrack ctl reset` first"
                                  : "a job is already running (state " + st + ")");
       } else {
@@ -474,13 +612,13 @@ class Daemon {
         }
       }
     } else if (r == Request::stop) {
-      if (job_ && job_->pipeline->state() != PipelineState::fault) {
+      if (job_ && job_state() != PipelineState::fault) {
         spdlog::info("control: stop");
         end_job("`seamtrack ctl stop`");
       }
       answer = status_json();  // stopping when nothing runs is not an error
     } else {
-      if (job_ && job_->pipeline->state() == PipelineState::fault) {
+      if (job_ && job_state() == PipelineState::fault) {
         spdlog::info("control: reset of FAULT {}", last_fault_detail_);
         end_job("reset");
         ended_state_ = "IDLE";

@@ -12,11 +12,12 @@ sed -e "s|^  socket_path: .*|  socket_path: $sock|" -e "s|^  camera_timeout_ms: 
 grep -q "^  camera_timeout_ms: 500\$" "$cell" || fail "the config copy has no safety.camera_timeout_ms 500"
 grep -q "^  socket_path: $sock\$" "$cell" || fail "the config copy has no control.socket_path in \$work"
 
-# spawn LOG ARGS...: seamtrackd ARGS in the background (bounded by timeout), stderr to LOG;
+# spawn LOG ARGS...: seamtrackd ARGS in the background (bounded by timeout: $spawn_limit_s,
+# 60 s unless the test sets it), stderr to LOG;
 # $tpid is the timeout process (wait on it: the daemon's exit code), $pid the daemon.
 spawn() {
   local log=$1; shift
-  timeout -k 5 60 "$bin/seamtrackd" "$@" >"$log.stdout" 2>"$log" &
+  timeout -k 5 "${spawn_limit_s:-60}" "$bin/seamtrackd" "$@" >"$log.stdout" 2>"$log" &
   tpid=$! pid=
   for _ in $(seq 200); do
     pid=$(tr -d ' ' < "/proc/$tpid/task/$tpid/children" 2>/dev/null)

@@ -1,4 +1,5 @@
 #pragma once
+#include <string>
 // Rigid transforms, robot poses and their conversions. Units: millimetres and radians.
 //
 // Robot pose convention (RTTW eq. 7-11, MULTI eq. 6): a pose X Y Z Rx Ry Rz is the
@@ -40,6 +41,9 @@ Vec3 rpy_from_rotation(const Mat3& r);
 Transform transform_from_xyzrpy(const XyzRxRyRz& p);
 XyzRxRyRz xyzrpy_from_transform(const Transform& t);
 Transform make_transform(const Mat3& r, const Vec3& t_mm);
+/// "X,Y,Z,RX,RY,RZ" (mm, degrees; fixed-axis angles as transform_from_xyzrpy) as the
+/// programs take a pose on their command line. False with `error` naming what is wrong.
+bool parse_pose_text(const std::string& text, Transform& out, std::string& error);
 
 /// Axis-angle vector (unit axis times angle in [0, pi]) and back.
 Vec3 rotation_vector_from_matrix(const Mat3& r);

@@ -8,11 +8,22 @@
 // States: IDLE (no job) -> APPROACH -> TRACKING (arc on) -> FINISHING -> FINISHED, and FAULT
 // (latched until `seamtrack ctl reset`). Start-up errors are logged with what was wrong.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/runtime/job_runner.hpp"
 
 #include <atomic>
+#include <optional>
 #include <string>
+#include <vector>
 
 namespace seamtrack::runtime {
+
+/// A multi-weld job (issue 9): its welds where the localisation put them (seamtrackd --job
+/// FILE --cloud FILE localises at start-up); each start runs them all (JobRunner).
+struct DaemonJob {
+  std::string name;
+  std::vector<JobWeldPlan> welds;
+  JobRunnerConfig runner;
+};
 
 struct DaemonOptions {
   /// The simulated cell's scenario, instead of camera.sim.scenario (empty: the config's).
@@ -28,6 +39,8 @@ struct DaemonOptions {
   std::string config_path;
   /// Log a status line this often while a job runs (0: only state changes).
   double status_log_s = 5;
+  /// A job of several welds instead of the one seam in front of the torch.
+  std::optional<DaemonJob> job;
 };
 
 /// Exit codes: 0 the run ended normally (stop asked, or --once and the seam finished), 1 the

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <numbers>
@@ -29,25 +30,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 
 /// "X,Y,Z,RX,RY,RZ" in mm and degrees (robot pose convention, R = Rz·Ry·Rx).
 bool parse_pose(const std::string& text, Transform& out, std::string& error) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size() || !std::isfinite(v.back())) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      error = "'" + item + "' is not a number";
-      return false;
-    }
-  }
-  if (v.size() != 6) {
-    error = "expected 6 numbers X,Y,Z,RX,RY,RZ (mm, deg), got " + std::to_string(v.size());
-    return false;
-  }
-  out = transform_from_xyzrpy({v[0], v[1], v[2], v[3] * kDeg, v[4] * kDeg, v[5] * kDeg});
-  return true;
+  return parse_pose_text(text, out, error);
 }
 
 nlohmann::ordered_json vec_json(const Vec3& v) {
@@ -179,8 +162,51 @@ int run_locate(const LocateArgs& a) {
   return r.ok() ? kOk : kFailed;
 }
 
+/// The simulated cell's scenario of a scanned job (seamtrackd --job on the simulated cell):
+/// each weld's TRUE seam (its part at its true place) as a fillet workpiece, the first as
+/// `workpiece`, the torch starting 40 mm above its start.
+std::string write_job_scenario(const std::string& path, const job::Job& job, const locate::ScanSpec& s) {
+  locate::Result truth;
+  truth.status = locate::Status::ok;
+  truth.base_T_cad = s.base_T_cad;
+  for (const job::Part& p : job.parts) {
+    locate::PartResult pr;
+    pr.name = p.name;
+    pr.reference = p.name == job.reference_part;
+    const auto v = s.variations.find(p.name);
+    pr.variation = v == s.variations.end() ? Transform::Identity() : v->second;
+    pr.base_T_part = s.base_T_cad * pr.variation;
+    pr.ok = true;
+    truth.parts.push_back(pr);
+  }
+  const std::vector<locate::WeldInBase> welds = locate::welds_in_base(job, truth);
+  std::ofstream f(path);
+  if (!f) return "cannot write " + path;
+  auto v3 = [](const Vec3& v) {
+    char b[128];
+    std::snprintf(b, sizeof b, "[%.4f, %.4f, %.4f]", v.x(), v.y(), v.z());
+    return std::string(b);
+  };
+  f << "# The simulated cell of job '" << job.name << "' as scanned (seamtrack cloud --scenario-out): each weld's\n"
+    << "# true seam; the torch starts 40 mm above the first weld's start.\n"
+    << "seed: " << s.seed << "\nduration_s: 3600\n";
+  for (std::size_t i = 0; i < welds.size(); ++i) {
+    const job::Weld& w = job.welds[i];
+    if (w.joint != config::JointType::fillet) return w.name + ": the simulated cell builds fillet welds only";
+    const std::string ind = i == 0 ? "  " : "    ";
+    f << (i == 0 ? "workpiece:\n" : (i == 1 ? "more_workpieces:\n  - " : "  - "));
+    f << (i == 0 ? ind : "") << "joint: fillet\n"
+      << ind << "groove_angle_deg: 90\n"
+      << ind << "up: " << v3(-welds[i].start_posture.col(2)) << "   # out of the corner, toward the torch\n"
+      << ind << "seam:\n"
+      << ind << "  points_mm: [" << v3(welds[i].start_mm) << ", " << v3(welds[i].end_mm) << "]   # " << w.name << "\n";
+  }
+  f << "imaging:\n  pixel_noise: 2\nrobot:\n  start_offset_mm: [0, 0, 40]\nfaults: []\n";
+  return f ? std::string() : "cannot write " + path;
+}
+
 struct CloudArgs {
-  std::string write_panel, job, out, placement = "800,0,0,0,0,30", camera_pose;
+  std::string write_panel, job, out, placement = "800,0,0,0,0,30", camera_pose, scenario_out;
   std::vector<std::string> vary;
   std::uint64_t seed = 1;
   double noise_mm = 0.5;
@@ -255,6 +281,12 @@ int run_cloud(const CloudArgs& a) {
     std::cerr << "seamtrack cloud: " << e << '\n';
     return kFailed;
   }
+  if (!a.scenario_out.empty()) {
+    if (std::string e = write_job_scenario(a.scenario_out, *job, s); !e.empty()) {
+      std::cerr << "seamtrack cloud: --scenario-out: " << e << '\n';
+      return kFailed;
+    }
+  }
   if (a.json) {
     nlohmann::ordered_json j;
     j["cloud"] = a.out;
@@ -302,6 +334,9 @@ Run add_cloud(CLI::App& app) {
   sub->add_option("--camera-pose", a->camera_pose, "Camera pose X,Y,Z,RX,RY,RZ; default 1.1 m away, 30° off vertical");
   sub->add_option("--seed", a->seed, "Seed of the noise and clutter")->capture_default_str();
   sub->add_option("--noise-mm", a->noise_mm, "Depth noise sigma at 1 m (grows with depth²)")->capture_default_str();
+  sub->add_option("--scenario-out", a->scenario_out,
+                  "Also write the simulated cell's scenario of the scanned workpiece (its welds' true seams, "
+                  "the torch starting above the first) for seamtrackd --job on the simulated cell");
   sub->add_flag("--json", a->json, "JSON output");
   return [a] { return run_cloud(*a); };
 #else
