@@ -12,6 +12,7 @@
 #include <thread>
 #include <cmath>
 #include <optional>
+#include <span>
 #include <stdexcept>
 
 namespace seamtrack::runtime {
@@ -40,6 +41,7 @@ const char* to_string(PipelineState s) {
     case PipelineState::finished: return "FINISHED";
     case PipelineState::fault: return "FAULT";
     case PipelineState::moving: return "MOVING";
+    case PipelineState::searching: return "SEARCHING";
   }
   return "?";
 }
@@ -54,6 +56,7 @@ const char* to_string(PipelineFault f) {
     case PipelineFault::rt_setup_failed: return "rt_setup_failed";
     case PipelineFault::safety_stop: return "safety_stop";
     case PipelineFault::move_failed: return "move_failed";
+    case PipelineFault::start_not_found: return "start_not_found";
   }
   return "?";
 }
@@ -166,7 +169,9 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
 // Planner
 
 PlannerStage::PlannerStage(const PipelineConfig& cfg)
-    : pauta_(cfg.pauta),
+    : search_(cfg.search.has_value() && cfg.move_waypoints.empty()),
+      gamma_(cfg.search ? cfg.search->gamma.normalized() : Vec3::UnitX()),
+      pauta_(cfg.pauta),
       builder_(cfg.path),
       end_invalid_frames_(cfg.end_invalid_frames),
       end_gap_mm_(cfg.end_gap_mm),
@@ -191,6 +196,19 @@ int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept 
 int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
   if (ended_) return 0;
   const std::int64_t t0 = steady_ns();
+  if (search_) {
+    // The start-point search: every frame placed by a measured pose is a sample (valid or
+    // not: the stripe's length is what is watched); the motion stage runs the search.
+    if (!m.has_pose) return 0;
+    PathMsg msg;
+    msg.kind = PathMsg::kSample;
+    msg.s_mm = m.camera_mm.dot(gamma_);
+    msg.length_px = m.unreadable ? -1.0 : m.stripe_length_px;
+    msg.seam_valid = m.valid && m.point.p_mm.allFinite();
+    if (msg.seam_valid) msg.seam_mm = m.point.p_mm;
+    msg.proc_ns = proc_ns + (steady_ns() - t0);
+    return out.try_push(msg) ? 1 : 0;
+  }
   if (m.valid) {
     invalid_all_ = 0;
     // The usual stripe length: the longest recent one (slowly forgetting), so that a stripe
@@ -258,7 +276,96 @@ MotionStage::MotionStage(const PipelineConfig& cfg)
     move_.emplace(cfg.law, cfg.move, cfg.move_waypoints.size());
     if (!move_->start(cfg.move_waypoints)) throw std::invalid_argument("pipeline: a move waypoint is not finite");
     state_ = PipelineState::moving;
+  } else if (cfg.search) {
+    const SearchPhaseConfig& sc = *cfg.search;
+    if (!sc.gamma.allFinite() || !(sc.gamma.norm() > 1e-9))
+      throw std::invalid_argument("pipeline: the search direction gamma is zero or not finite");
+    if (!(sc.speed_mm_s > 0) || !(sc.speed_mm_s <= cfg.law.max_speed_mm_s))
+      throw std::invalid_argument("pipeline: the search speed must be > 0 and within the robot's speed");
+    if (!(sc.range_mm > 0) || !std::isfinite(sc.range_mm))
+      throw std::invalid_argument("pipeline: the search range must be > 0");
+    if (!(sc.fit_from_mm >= 0) || !(sc.fit_to_mm > sc.fit_from_mm) || !std::isfinite(sc.fit_to_mm))
+      throw std::invalid_argument("pipeline: the search's fit span must satisfy 0 <= fit_from_mm < fit_to_mm");
+    if (!(sc.max_time_s >= 0) || !std::isfinite(sc.max_time_s))
+      throw std::invalid_argument("pipeline: the search's max_time_s must be >= 0");
+    search_cfg_ = sc;
+    search_.emplace(sc.search);  // throws on a bad StartSearchConfig
+    WaypointMoveConfig mc = cfg.move;
+    mc.speed_mm_s = sc.speed_mm_s;
+    move_.emplace(cfg.law, mc, 1);
+    gamma_ = sc.gamma.normalized();
+    tool_T_camera_ = cfg.cell.calibration.tool_T_camera;
+    // The laser's point on the tool's X axis at the standoff (the fallback start point):
+    // the line (0, 0, h) + t X of the tool frame, cut with the laser plane (camera frame).
+    const double h = cfg.path.torch.pitch_mm;
+    const Transform cam_T_tool = tool_T_camera_.inverse();
+    const Vec3 o_c = cam_T_tool * Vec3(0, 0, h);
+    const Vec3 u_c = cam_T_tool.linear() * Vec3::UnitX();
+    const double t = cfg.cell.calibration.laser_plane.line_parameter(o_c, u_c).value_or(0.0);
+    laser_in_tool_ = Vec3(t, 0, h);
+    search_limit_s_ = sc.max_time_s > 0 ? sc.max_time_s : 4 * (2 * sc.range_mm) / sc.speed_mm_s + 10;
+    result_.status = search_->status();
+    state_ = PipelineState::searching;
   }
+}
+
+Transform MotionStage::search_tool_at(double s_cam_mm) const noexcept {
+  Transform t = search_start_;
+  t.translation() += (s_cam_mm - search_s0_) * gamma_;
+  return t;
+}
+
+void MotionStage::search_head_to(double s_cam_mm) noexcept {
+  const Transform goal = search_tool_at(s_cam_mm);
+  (void)move_->start(std::span<const Transform>(&goal, 1));
+}
+
+void MotionStage::search_sample(const PathMsg& m) noexcept {
+  if (state_ != PipelineState::searching || search_t0_ < 0) return;
+  ++result_.frames;
+  const SearchPhaseConfig& sc = *search_cfg_;
+  if (!search_found_) {
+    const StartSearchStatus st = search_->update(m.s_mm, m.length_px >= 0, std::max(0.0, m.length_px));
+    result_.status = st;
+    if (st == StartSearchStatus::found) {
+      search_found_ = true;
+      result_.start_s_mm = search_->start_s_mm();
+      // On past the crossing (the weld lies along +gamma from its start) for the seam line.
+      search_head_to(result_.start_s_mm + sc.fit_to_mm + 0.5);
+    } else if (search_->direction() == 0) {
+      set_fault(PipelineFault::start_not_found);
+    } else if (search_->direction() != search_dir_) {
+      search_dir_ = search_->direction();
+      search_head_to(search_s0_ + search_dir_ * sc.range_mm);
+    }
+    return;
+  }
+  const double x = m.s_mm - result_.start_s_mm;
+  if (x >= sc.fit_from_mm && x <= sc.fit_to_mm && m.seam_valid) {
+    fit_n_ += 1;
+    fit_sx_ += x;
+    fit_sxx_ += x * x;
+    fit_sy_ += m.seam_mm;
+    fit_sxy_ += x * m.seam_mm;
+    ++result_.fit_frames;
+  }
+  if (x > sc.fit_to_mm) search_end();
+}
+
+void MotionStage::search_end() noexcept {
+  // The seam line p(x) = a + b x per coordinate, least squares; its value at the crossing a.
+  const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
+  const Vec3 a = (fit_sxx_ * fit_sy_ - fit_sx_ * fit_sxy_) / (std::abs(det) > 1e-9 ? det : 1.0);
+  if (fit_n_ >= 3 && std::abs(det) > 1e-9 && a.allFinite()) {
+    result_.start_mm = a;
+    result_.fitted = true;
+  } else {
+    result_.start_mm = search_tool_at(result_.start_s_mm) * laser_in_tool_;
+    result_.fitted = false;
+  }
+  result_.status = StartSearchStatus::found;
+  result_.done = true;
+  state_ = PipelineState::finished;
 }
 
 Twist MotionStage::guard(const Twist& want_in) noexcept {
@@ -290,6 +397,10 @@ void MotionStage::set_fault(PipelineFault f) noexcept {
   if (state_ == PipelineState::fault || state_ == PipelineState::finished || f == PipelineFault::none) return;
   fault_ = f;
   state_ = PipelineState::fault;
+  if (search_) {
+    result_.done = true;
+    if (result_.status == StartSearchStatus::found) result_.status = StartSearchStatus::not_found;  // not measured
+  }
 }
 
 Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<PathMsg>& in, CycleSample& s,
@@ -299,6 +410,10 @@ Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<Path
   PathMsg m;
   while (in.try_pop(m)) {
     proc_ns_out = m.proc_ns;
+    if (m.kind == PathMsg::kSample) {
+      search_sample(m);
+      continue;
+    }
     if (m.kind == PathMsg::kEnd) {
       end_seen_ = true;
       continue;
@@ -335,6 +450,29 @@ Twist MotionStage::cycle(double now_s, const hal::RobotState* st, SpscQueue<Path
       out = guard(want);
       if (ms == MoveStatus::arrived) state_ = PipelineState::finished;
       if (ms == MoveStatus::failed) set_fault(PipelineFault::move_failed);
+    }
+    if (state_ == PipelineState::searching) {
+      if (search_t0_ < 0) {  // the phase starts from the robot's pose now
+        search_t0_ = now_s;
+        search_start_ = tool;
+        search_s0_ = (tool * tool_T_camera_).translation().dot(gamma_);
+        search_dir_ = search_->direction();
+        search_head_to(search_s0_ + search_dir_ * search_cfg_->range_mm);
+      }
+      Twist want;
+      const MoveStatus ms = move_->step(tool, st->t_s, now_s, want);
+      s.status = ms == MoveStatus::moving || ms == MoveStatus::settling || ms == MoveStatus::arrived
+                     ? MotionStatus::tracking
+                     : move_->fail_reason();
+      out = guard(want);
+      if (ms == MoveStatus::failed) {
+        set_fault(PipelineFault::move_failed);
+      } else if (search_found_ && ms == MoveStatus::arrived) {
+        search_end();  // in position past the crossing before the fit's last frame came
+      } else if (!search_found_ && now_s - search_t0_ > search_limit_s_) {
+        result_.status = StartSearchStatus::not_found;
+        set_fault(PipelineFault::start_not_found);
+      }
     }
     if (state_ == PipelineState::approach && !law_active_) {
       if (buffer_.size() >= start_points_ || (end_seen_ && !buffer_.empty())) {
@@ -527,6 +665,19 @@ std::vector<FlightRecord> Pipeline::flight_record() const {
   return logic_.flight_record();
 }
 
+SearchResult Pipeline::search_result() const noexcept {
+  const PipelineState s = state_.load(std::memory_order_acquire);
+  if (s == PipelineState::finished || s == PipelineState::fault) {
+    // Written by the motion thread before it published the terminal state; not after. (A
+    // fault latched by the supervisor alone leaves the motion stage's state, and `done`, as
+    // they were until the motion thread sees the halt.)
+    if (search_result_.done || !cfg_.search) return search_result_;
+  }
+  SearchResult r;
+  r.status = static_cast<StartSearchStatus>(search_status_.load(std::memory_order_relaxed));
+  return r;
+}
+
 bool Pipeline::last_seam_point(Vec3& out) const noexcept {
   if (!have_seam_.load(std::memory_order_acquire)) return false;
   for (int i = 0; i < 3; ++i) out[i] = seam_xyz_[i].load(std::memory_order_relaxed);
@@ -685,6 +836,7 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
   hal::RobotState st;
   bool have = false;
   std::uint64_t last_seq = 0, commands = 0, errors = 0, cycle = 0;
+  bool search_published = false;
   while (!stop_.load(std::memory_order_acquire)) {
     beat(WatchedThread::motion);
     maybe_stall(static_cast<int>(WatchedThread::motion));
@@ -736,7 +888,13 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
     }
     buffer_refused_.store(motion_.buffer_refused(), std::memory_order_relaxed);
     fault_.store(motion_.fault(), std::memory_order_release);
-    state_.store(motion_.state(), std::memory_order_release);
+    const PipelineState ms = motion_.state();
+    if (cfg_.search && !search_published && (ms == PipelineState::finished || ms == PipelineState::fault)) {
+      search_result_ = motion_.search_result();  // once, before the terminal state is published
+      search_published = true;
+    }
+    search_status_.store(static_cast<std::uint8_t>(motion_.search_result().status), std::memory_order_relaxed);
+    state_.store(ms, std::memory_order_release);
     (void)telemetry_.try_push(sample);
     const PeriodicLoop::Tick tick = loop.wait_next();
     (void)tick;
@@ -756,6 +914,7 @@ static JobPhase phase_of(PipelineState s) {
     case PipelineState::finished: return JobPhase::finished;
     case PipelineState::fault: return JobPhase::fault;
     case PipelineState::moving: return JobPhase::moving;
+    case PipelineState::searching: return JobPhase::moving;  // camera and robot watched, no seam expected
   }
   return JobPhase::idle;
 }

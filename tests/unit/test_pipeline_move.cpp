@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <functional>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -55,12 +56,14 @@ std::vector<Transform> transit_from(const Transform& p0) {
   return {w1, w2, w3};
 }
 
-SimReport fly(const config::CellConfig& cell, const sim::Scenario& sc, const std::vector<Transform>& wps) {
+SimReport fly(const config::CellConfig& cell, const sim::Scenario& sc, const std::vector<Transform>& wps,
+               const std::function<void(runtime::PipelineConfig&)>& more = nullptr) {
   runtime::SimRunOptions opt;
   opt.keep_trace = true;
   opt.tweak = [&](runtime::PipelineConfig& pc) {
     pc.move_waypoints = wps;
     pc.move.speed_mm_s = 60;
+    if (more) more(pc);
   };
   SimReport rep;
   std::string err;
@@ -128,6 +131,38 @@ TEST(PipelineMove, ARobotLinkLossInTheMoveLatchesAFaultAndStopsTheRobot) {
   EXPECT_TRUE(r.commands_finite);
   ASSERT_TRUE(r.robot_stopped_after_ms.has_value());
   EXPECT_LT(*r.robot_stopped_after_ms, 500);
+}
+
+TEST(PipelineMove, AMoveThatNeverComesIntoPositionEndsInFaultMoveFailed) {
+  // The last waypoint re-flown at 40 mm/s: the robot's dead time and lag carry it on past
+  // the waypoint by far more than the 0.11 mm in-position tolerance every time, so the move
+  // never arrives and, after its one re-flight, fails: move_failed out of the whole
+  // pipeline, the robot stopped, the arc off.
+  const config::CellConfig cell = test::sim_cell();
+  const sim::Scenario sc = straight();
+  const std::vector<Transform> wps = transit_from(start_pose(cell, sc));
+  const SimReport r = fly(cell, sc, wps, [](runtime::PipelineConfig& pc) {
+    pc.move.settle_speed_mm_s = 40;
+    pc.move.in_position_mm = 0.11;
+    pc.move.max_settles = 1;
+  });
+  const double off = r.trace.empty() ? -1 : (r.trace.back().tool_mm - wps.back().translation()).norm();
+  std::printf("[ move ] never in position: %s after %.2f s, %s, %.2f mm off the last waypoint, robot stopped %.0f ms "
+              "after\n",
+              r.state.c_str(), r.sim_time_s, r.faults.empty() ? "no fault" : r.faults.front().c_str(), off,
+              r.robot_stopped_after_ms.value_or(-1));
+  EXPECT_EQ(r.state, "FAULT");
+  ASSERT_EQ(r.faults.size(), 1u);
+  EXPECT_EQ(r.faults[0], "move_failed");
+  EXPECT_FALSE(r.completed);
+  EXPECT_LT(r.arc_on_s, 0) << "the arc burned in a move";
+  EXPECT_FALSE(r.arc_on_at_end);
+  EXPECT_TRUE(r.commands_finite);
+  ASSERT_TRUE(r.robot_stopped_after_ms.has_value());
+  EXPECT_LT(*r.robot_stopped_after_ms, 500);
+  // It did fly there first: near the last waypoint when it gave up.
+  ASSERT_FALSE(r.trace.empty());
+  EXPECT_LT((r.trace.back().tool_mm - wps.back().translation()).norm(), 5.0);
 }
 
 TEST(PipelineMove, AnInvalidWaypointIsRefusedAtStartUp) {

@@ -20,6 +20,7 @@
 // The stages are plain classes (ExtractionStage, PlannerStage, MotionStage) so that tests
 // and benchmarks can drive them without threads.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/core/lookahead.hpp"
 #include "seamtrack/core/pauta.hpp"
 #include "seamtrack/core/posture.hpp"
@@ -43,6 +44,7 @@
 #include <functional>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -52,6 +54,40 @@ namespace seamtrack::runtime {
 
 // ---------------------------------------------------------------------------------------
 // Configuration
+
+/// The start-point search as a pipeline phase (MULTI §3.2.4, Fig. 11; PipelineConfig::search):
+/// the motion thread flies the tool from where it stands along +-gamma at speed_mm_s; every
+/// frame's stripe length (SeamMsg::stripe_length_px, valid frame or not, 0 without a stripe)
+/// at its position s along gamma (the camera origin at the frame's MEASURED pose, dotted with
+/// gamma) feeds a StartPointSearch, which turns the robot round or finds the crossing. Past
+/// the crossing the seam line is fitted over the valid frames fit_from_mm..fit_to_mm on and
+/// evaluated at the crossing (fewer than 3 such frames: the laser's point on the tool's X axis
+/// at the standoff path.torch.pitch_mm, the tool at the crossing). The tool's attitude stays.
+struct SearchPhaseConfig {
+  Vec3 gamma = Vec3::UnitX();     // the scan direction, base frame (any length > 0)
+  /// How far from the start pose the robot heads along +-gamma (the scan's ends). Must cover
+  /// search.max_travel_mm on either side plus fit_to_mm (default 40 + 8).
+  double range_mm = 48;
+  double speed_mm_s = 3;
+  /// The simulated workpieces' stripe (the plates begin at the seam's start: the stripe
+  /// appears and grows past 350 px); a real part's taught threshold and side in its job.
+  StartSearchConfig search{350, StartLength::longer, 40, 2, 10};
+  double fit_from_mm = 2, fit_to_mm = 6;  // the seam measured this far past the crossing
+  /// Not found within this time from the phase's start: FAULT start_not_found. 0: four
+  /// scans of the whole range at speed_mm_s plus 10 s.
+  double max_time_s = 0;
+};
+
+/// What a search found (Pipeline::search_result(), MotionStage::search_result()).
+struct SearchResult {
+  StartSearchStatus status = StartSearchStatus::forward;  // forward/backward: still searching
+  bool done = false;            // the phase ended (found, or FAULT)
+  bool fitted = false;          // start_mm from the seam line (false: the laser point fallback)
+  Vec3 start_mm = Vec3::Zero(); // the seam's start point, base frame (status found)
+  double start_s_mm = 0;        // the crossing's s along gamma (camera origin . gamma)
+  int frames = 0;               // frames (with a pose) the search used, the fit's included
+  int fit_frames = 0;           // valid frames in the seam line fit
+};
 
 struct PipelineConfig {
   // From the cell config (from_cell()).
@@ -96,6 +132,12 @@ struct PipelineConfig {
   /// Flag_R); the arc never goes on. Empty: track the seam.
   std::vector<Transform> move_waypoints;
   WaypointMoveConfig move;
+  /// The start-point search instead of tracking (move_waypoints empty): state SEARCHING from
+  /// the robot's pose at start, then FINISHED with search_result() found, or FAULT
+  /// start_not_found (or move_failed when the robot does not follow). The supervisor watches
+  /// the camera and the robot as in a move (JobPhase::moving: invalid frames are expected);
+  /// the arc never goes on. The move flown uses `move` with speed_mm_s replaced.
+  std::optional<SearchPhaseConfig> search;
 
   /// Everything from the cell config: joint, extraction method, tracking (Pauta, path,
   /// torch angles), the velocity law (tracking and robot limits), camera buffers/timeout.
@@ -126,13 +168,20 @@ struct SeamMsg {
 
 /// planner -> motion.
 struct PathMsg {
-  enum Kind : std::uint8_t { kPoint, kEnd };
+  /// kSample: a frame for the start-point search (PipelineConfig::search): s_mm, length_px,
+  /// and the seam point when seam_valid (point.target's translation unused).
+  enum Kind : std::uint8_t { kPoint, kEnd, kSample };
   PathMsg() = default;
   PathMsg(const PathMsg&) noexcept = default;  // Eigen members: copying cannot throw
   PathMsg& operator=(const PathMsg&) noexcept = default;
   Kind kind = kPoint;
   PathPoint point;
   std::int64_t proc_ns = 0;    // extraction + planner time of the frame that released it
+  // kSample only.
+  double s_mm = 0;             // camera origin at the frame's measured pose, dotted with gamma
+  double length_px = 0;        // SeamMsg::stripe_length_px (0: no stripe; < 0: unreadable frame)
+  bool seam_valid = false;     // seam_mm holds the frame's seam point (base frame)
+  Vec3 seam_mm = Vec3::Zero();
 };
 
 enum class PipelineState : std::uint8_t {
@@ -143,8 +192,9 @@ enum class PipelineState : std::uint8_t {
   finished,   // stopped at the last target (a move: in position at its last waypoint)
   fault,      // stopped; see PipelineFault
   moving,     // a move (PipelineConfig::move_waypoints): flying the waypoints, arc off
+  searching,  // the start-point search (PipelineConfig::search): scanning along gamma, arc off
 };
-// "IDLE", "APPROACH", "TRACKING", "FINISHING", "FINISHED", "FAULT", "MOVING"
+// "IDLE", "APPROACH", "TRACKING", "FINISHING", "FINISHED", "FAULT", "MOVING", "SEARCHING"
 const char* to_string(PipelineState s);
 
 enum class PipelineFault : std::uint8_t {
@@ -157,6 +207,8 @@ enum class PipelineFault : std::uint8_t {
   safety_stop,       // the supervisor stopped the job (its reason: Pipeline::fault_info())
   move_failed,       // a move did not come into position (WaypointMove failed: not in
                      // position after its settles, or no fresh robot pose)
+  start_not_found,   // the start-point search gave up (StartPointSearch not_found / no_stripe,
+                     // or PipelineConfig::search's time bound)
 };
 const char* to_string(PipelineFault f);  // snake_case names as above
 
@@ -216,6 +268,8 @@ class PlannerStage {
 
  private:
   int drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
+  bool search_ = false;        // PipelineConfig::search: forward search samples only
+  Vec3 gamma_ = Vec3::UnitX();
   PautaFilter pauta_;
   PathBuilder builder_;
   int end_invalid_frames_;
@@ -243,8 +297,14 @@ class MotionStage {
   void set_fault(PipelineFault f) noexcept;
   const LookaheadBuffer& buffer() const noexcept { return buffer_; }
   std::uint64_t buffer_refused() const noexcept { return buffer_refused_; }
+  /// The start-point search's result (PipelineConfig::search; done once FINISHED or FAULT).
+  const SearchResult& search_result() const noexcept { return result_; }
 
  private:
+  void search_sample(const PathMsg& m) noexcept;       // one kSample (SEARCHING)
+  void search_head_to(double s_cam_mm) noexcept;       // re-target the move: the camera at s
+  void search_end() noexcept;                          // found and measured: the result
+  Transform search_tool_at(double s_cam_mm) const noexcept;
   Twist guard(const Twist& want) noexcept;  // finite, speed and acceleration limits
   Twist brake() noexcept;                   // one cycle of deceleration toward zero
   VelocityLaw law_;
@@ -260,6 +320,21 @@ class MotionStage {
   double still_since_s_ = -1;
   Twist last_;
   std::uint64_t buffer_refused_ = 0;
+  // The start-point search (cfg.search).
+  std::optional<SearchPhaseConfig> search_cfg_;
+  std::optional<StartPointSearch> search_;
+  SearchResult result_;
+  Transform tool_T_camera_ = Transform::Identity();
+  Vec3 gamma_ = Vec3::UnitX();
+  Vec3 laser_in_tool_ = Vec3::Zero();
+  Transform search_start_ = Transform::Identity();  // the tool at the phase's start
+  double search_s0_ = 0;        // the camera origin's s there
+  double search_t0_ = -1;       // clock time of the phase's start
+  double search_limit_s_ = 0;
+  int search_dir_ = 0;
+  bool search_found_ = false;
+  double fit_n_ = 0, fit_sx_ = 0, fit_sxx_ = 0;
+  Vec3 fit_sy_ = Vec3::Zero(), fit_sxy_ = Vec3::Zero();
 };
 
 // ---------------------------------------------------------------------------------------
@@ -404,6 +479,9 @@ class Pipeline {
     const PipelineState s = state();
     return s == PipelineState::finished || s == PipelineState::fault;
   }
+  /// The start-point search's result (PipelineConfig::search): `done` and the answer once the
+  /// motion stage is FINISHED or FAULT (any thread); before that status forward/backward.
+  SearchResult search_result() const noexcept;
   /// The latest robot state the motion thread saw (any thread).
   const LatestSlot<hal::RobotState>& robot_state() const noexcept { return robot_slot_; }
   /// One sample per control cycle for an observer (single consumer).
@@ -446,6 +524,8 @@ class Pipeline {
   std::vector<std::int64_t> latency_ns_;  // motion thread only; reserved at start-up
   std::atomic<bool> stop_{false};
   std::atomic<PipelineState> state_{PipelineState::idle};
+  SearchResult search_result_;           // motion thread, written before state_ turns terminal
+  std::atomic<std::uint8_t> search_status_{0};  // StartSearchStatus while searching
   std::atomic<PipelineFault> fault_{PipelineFault::none};
   std::atomic<PipelineFault> external_fault_{PipelineFault::none};
   // Counters (each written by one thread).
