@@ -306,6 +306,14 @@ class Daemon {
         spdlog::info("job: weld {}/{} {}: move to the scan pose (laser on x0 [{:.1f}, {:.1f}, {:.1f}] mm), arc off",
                      r.weld + 1, j.runner->weld_count(), w.name, w.planned_start_mm.x(), w.planned_start_mm.y(),
                      w.planned_start_mm.z());
+      } else if (r.step == JobStep::search) {
+        spdlog::info("job: weld {}/{} {}: search the start along the scan direction, arc off", r.weld + 1,
+                     j.runner->weld_count(), w.name);
+      } else if (r.step == JobStep::to_start) {
+        const Vec3 f = j.runner->found_start(r.weld).value_or(w.planned_start_mm);
+        spdlog::info("job: weld {}/{} {}: start found at [{:.2f}, {:.2f}, {:.2f}] mm, {:.2f} mm from the planned x0; "
+                     "back onto it, arc off",
+                     r.weld + 1, j.runner->weld_count(), w.name, f.x(), f.y(), f.z(), (f - w.planned_start_mm).norm());
       } else {
         spdlog::info("job: weld {}/{} {}: track, arc on once on the seam", r.weld + 1, j.runner->weld_count(), w.name);
       }

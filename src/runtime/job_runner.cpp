@@ -11,6 +11,8 @@ namespace seamtrack::runtime {
 const char* to_string(JobStep s) {
   switch (s) {
     case JobStep::move: return "move";
+    case JobStep::search: return "search";
+    case JobStep::to_start: return "to_start";
     case JobStep::track: return "track";
   }
   return "?";
@@ -33,7 +35,8 @@ JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Cam
       welder_(welder),
       welds_(std::move(welds)),
       cfg_(std::move(config)),
-      starter_(std::move(starter)) {
+      starter_(std::move(starter)),
+      found_(welds_.size()) {
   if (welds_.empty()) throw std::invalid_argument("the job has no welds");
   for (const JobWeldPlan& w : welds_) {
     const std::string name = w.name.empty() ? "a weld" : w.name;
@@ -59,15 +62,25 @@ PipelineConfig JobRunner::phase_config(std::size_t i, JobStep step, const Transf
   config::CellConfig cell = cell_;
   cell.joint.type = w.joint;
   PipelineConfig pc = PipelineConfig::from_cell(cell);
+  if (w.torch) pc.path.torch = *w.torch;
+  const double pitch = standoff_mm(cell_, w);
   if (step == JobStep::move) {
-    const Transform scan = scan_pose(cell_, w.start_posture, w.planned_start_mm, standoff_mm(cell_, w));
+    const Transform scan = scan_pose(cell_, w.start_posture, w.planned_start_mm, pitch);
     // transit_waypoints ends on the approach point above the scan pose (eq. 25); the scan
     // pose itself is reached from there along the torch axis.
     pc.move_waypoints = transit_waypoints(from, scan, cfg_.transit);
     pc.move_waypoints.push_back(scan);
     pc.move.speed_mm_s = std::min(cfg_.move_speed_mm_s, pc.law.max_speed_mm_s);
+  } else if (step == JobStep::search) {
+    SearchPhaseConfig sp = cfg_.search_phase;
+    sp.gamma = w.scan_direction.normalized();
+    pc.search = sp;
+  } else if (step == JobStep::to_start) {
+    // Straight back (or on) along the seam: the laser on the found start, the torch at the
+    // start posture, the robot then where tracking expects the seam to begin.
+    pc.move_waypoints = {scan_pose(cell_, w.start_posture, found_.at(i).value_or(w.planned_start_mm), pitch)};
+    pc.move.speed_mm_s = std::min(cfg_.move_speed_mm_s, pc.law.max_speed_mm_s);
   } else {
-    if (w.torch) pc.path.torch = *w.torch;
     if (w.posture_change) {
       pc.path.change_point_mm = w.posture_change->at_mm;  // where the path passes x_m
       pc.path.torch_after = w.posture_change->after;
@@ -80,7 +93,7 @@ PipelineConfig JobRunner::phase_config(std::size_t i, JobStep step, const Transf
 
 bool JobRunner::start_phase(std::size_t i, JobStep step) {
   Transform from = Transform::Identity();
-  if (step == JobStep::move) {
+  if (step == JobStep::move || step == JobStep::to_start) {
     // Where the robot is now: the move's first waypoints lift off from there.
     hal::RobotState rs;
     if (!robot_.latest_state(rs) || !rs.base_T_tool.matrix().allFinite()) {
@@ -127,6 +140,23 @@ void JobRunner::close_phase() {
     r.fault = fi.name();
     r.fault_detail = fi.detail();
   }
+  if (r.step == JobStep::search && s == PipelineState::finished) {
+    const SearchResult sr = pipeline_->search_result();
+    if (sr.status == StartSearchStatus::found) {
+      r.found_start_mm = sr.start_mm;
+      found_.at(r.weld) = sr.start_mm;
+    }
+  }
+}
+
+JobStep JobRunner::next_step(JobStep s) const {
+  switch (s) {
+    case JobStep::move: return cfg_.search ? JobStep::search : JobStep::track;
+    case JobStep::search: return JobStep::to_start;
+    case JobStep::to_start: return JobStep::track;
+    case JobStep::track: return JobStep::move;
+  }
+  return JobStep::move;
 }
 
 JobRunner::Status JobRunner::poll() {
@@ -155,19 +185,20 @@ JobRunner::Status JobRunner::poll() {
   // The phase is done: the next one, on the same backends.
   close_phase();
   pipeline_.reset();
-  std::size_t next_weld = weld_;
-  JobStep next_step = JobStep::track;
-  if (step_ == JobStep::track) {
-    next_weld = weld_ + 1;
-    next_step = JobStep::move;
-  }
+  const std::size_t next_weld = step_ == JobStep::track ? weld_ + 1 : weld_;
+  const JobStep step = next_step(step_);
   if (next_weld >= welds_.size()) {
     status_ = Status::finished;
     return status_;
   }
+  if (step == JobStep::to_start && !found_.at(next_weld)) {
+    error_ = welds_[next_weld].name + ": the search FINISHED without a start";
+    status_ = Status::failed;
+    return status_;
+  }
   weld_ = next_weld;
-  step_ = next_step;
-  if (!start_phase(next_weld, next_step)) status_ = Status::failed;
+  step_ = step;
+  if (!start_phase(next_weld, step)) status_ = Status::failed;
   return status_;
 }
 

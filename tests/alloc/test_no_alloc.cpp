@@ -175,3 +175,48 @@ TEST(NoAlloc, MotionStageFlyingAMove) {
   EXPECT_EQ(allocs, 0) << "heap allocations in a move";
   EXPECT_EQ(m.state(), runtime::PipelineState::finished);
 }
+
+TEST(NoAlloc, MotionStageSearchingForTheStart) {
+  // The motion thread's stage in the start-point search (PipelineConfig::search): every cycle
+  // from SEARCHING to FINISHED, a search sample every 8 cycles (no stripe before s = 5 mm,
+  // a long one from there, seam points on the line), without an allocation.
+  if (!SEAMTRACK_ALLOC_COUNTING) GTEST_SKIP() << "allocation counting is off under sanitizers";
+  runtime::PipelineConfig pc = runtime::PipelineConfig::from_cell(sim_cell());
+  pc.search = runtime::SearchPhaseConfig{};
+  runtime::MotionStage m(pc);
+  runtime::SpscQueue<runtime::PathMsg> in(16);
+  hal::RobotState st;
+  st.link = hal::RobotLink::connected;
+  const Transform tool_T_cam = pc.cell.calibration.tool_T_camera;
+  const double s0 = tool_T_cam.translation().x();  // the camera origin's s at the start
+  long allocs = 0;
+  {
+    Armed armed;
+    Twist prev;
+    const double dt = 1.0 / pc.law.control_rate_hz;
+    for (int k = 1; k < 20000 && m.state() == runtime::PipelineState::searching; ++k) {
+      const double t = k * dt;
+      st.t_s = t;
+      ++st.sequence;
+      st.base_T_tool.translation() += prev.linear_mm_s * dt;
+      if (k % 8 == 0) {
+        runtime::PathMsg s;
+        s.kind = runtime::PathMsg::kSample;
+        s.s_mm = (st.base_T_tool * tool_T_cam).translation().x();
+        const double x = s.s_mm - s0;
+        s.length_px = x < 5 ? 0 : 600;
+        s.seam_valid = x > 5;
+        s.seam_mm = Vec3(x + 20, 0, 15);
+        (void)in.try_push(s);
+      }
+      runtime::CycleSample sample;
+      std::int64_t proc = 0;
+      prev = m.cycle(t, &st, in, sample, proc);
+    }
+    allocs = armed.count();
+  }
+  EXPECT_EQ(allocs, 0) << "heap allocations in a search";
+  EXPECT_EQ(m.state(), runtime::PipelineState::finished);
+  EXPECT_EQ(m.search_result().status, StartSearchStatus::found);
+  EXPECT_TRUE(m.search_result().fitted);
+}

@@ -1,5 +1,6 @@
 // The daemon's job runner (issue 9): three fillet welds of one cell, each flown to its scan
-// pose by a supervised move and tracked by a tracking pipeline, one after another on the same
+// pose by a supervised move, its exact start searched along Gamma (SEARCHING), the robot put
+// back on the found start and the weld tracked by a tracking pipeline, one after another on the same
 // simulated camera, robot and welder, in lockstep. The tool's TRUE pose is compared with the
 // true tracking targets of the weld being tracked; the arc must never burn in a move.
 #include "seamtrack/hal/factory.hpp"
@@ -141,7 +142,7 @@ Observed run(Cell& c, JobRunner& runner, const std::vector<std::vector<Vec3>>& t
     Pipeline& p = *runner.pipeline();
     const std::size_t w = runner.weld_index();
     const bool arc = c.sim->welder().state(t).arc == hal::ArcState::on;
-    if (runner.step() == JobStep::move) {
+    if (runner.step() != JobStep::track) {
       if (arc) o.arc_in_moves_s += t - last_t;
     } else {
       if (arc) o.arc_s[w] += t - last_t;
@@ -165,7 +166,8 @@ const std::vector<sim::WorkpieceSpec> kTruth = {
 /// The localisation's error (docs/localisation.md: within 0.5 mm and 0.2 deg).
 std::vector<JobWeldPlan> plans() {
   return {planned("weld 1", kTruth[0], Vec3(0.3, -0.2, 0.1), 0.1),
-          planned("weld 2", kTruth[1], Vec3(-0.25, 0.3, -0.1), -0.15),
+          // 2.5 mm short along the seam: the search finds the start the localisation missed.
+          planned("weld 2", kTruth[1], Vec3(-2.5, 0.3, -0.1), -0.15),
           planned("weld 3", kTruth[2], Vec3(0.2, 0.25, 0), 0.1)};
 }
 
@@ -202,15 +204,24 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
     std::printf("[ job runner ]   weld %zu: tracking error max %.3f mm (true tool vs true targets), arc %.1f s\n", i + 1,
                 o.max_error_mm[i], o.arc_s[i]);
   EXPECT_EQ(runner.status(), JobRunner::Status::finished) << runner.error();
-  ASSERT_EQ(runner.phases().size(), 6u);  // move, track per weld
+  ASSERT_EQ(runner.phases().size(), 12u);  // move, search, to_start, track per weld
+  const JobStep order[] = {JobStep::move, JobStep::search, JobStep::to_start, JobStep::track};
   for (std::size_t k = 0; k < runner.phases().size(); ++k) {
     const JobPhaseReport& r = runner.phases()[k];
-    EXPECT_EQ(r.weld, k / 2);
-    EXPECT_EQ(r.step, k % 2 == 0 ? JobStep::move : JobStep::track);
+    EXPECT_EQ(r.weld, k / 4);
+    EXPECT_EQ(r.step, order[k % 4]);
     EXPECT_EQ(r.state, "FINISHED") << runner.weld(r.weld).name << " " << to_string(r.step) << ": " << r.fault_detail;
     EXPECT_GT(r.metrics.frames, 10u);  // the camera ran, watched, in every phase
   }
-  EXPECT_EQ(o.arc_in_moves_s, 0.0) << "the arc burned in a move";
+  EXPECT_EQ(o.arc_in_moves_s, 0.0) << "the arc burned in a move or a search";
+  for (std::size_t i = 0; i < kTruth.size(); ++i) {
+    const Vec3 x0 = workpiece_of(kTruth[i]).curve().point(0);
+    const auto found = runner.found_start(i);
+    ASSERT_TRUE(found.has_value()) << "weld " << i + 1;
+    const double planned_off = (runner.weld(i).planned_start_mm - x0).norm(), off = (*found - x0).norm();
+    std::printf("[ job runner ]   weld %zu: start planned %.3f mm off, found %.3f mm off\n", i + 1, planned_off, off);
+    EXPECT_LT(off, 0.2) << "weld " << i + 1;
+  }
   for (std::size_t i = 0; i < kTruth.size(); ++i) {
     EXPECT_GT(o.arc_s[i], 5.0) << "weld " << i + 1;  // 100-120 mm at 8 mm/s, arc on
     EXPECT_LT(o.max_error_mm[i], 0.6) << "weld " << i + 1;
@@ -219,13 +230,13 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
 }
 
 TEST(JobRunner, AFaultInAWeldEndsTheJobLatchedWithTheArcOff) {
-  // The camera stops while weld 2 is tracked: Flag_cam latches in that phase, the arc goes
+  // The camera goes while weld 2 is tracked: Flag_cam latches in that phase, the arc goes
   // off, and no further phase starts.
   Cell c;
-  // Weld 1 takes ~25 s with its move; the fault at 33 s falls in weld 2's move or track.
+  // Weld 1 takes ~32 s with its move and search; weld 2's track runs from ~43 s to ~61 s.
   sim::Fault stop;
   stop.type = sim::FaultType::camera_disconnect;
-  stop.at_s = 33;
+  stop.at_s = 50;
   make_cell(c, kTruth, {stop});
   ASSERT_TRUE(c.sim);
   JobRunner runner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
@@ -236,9 +247,10 @@ TEST(JobRunner, AFaultInAWeldEndsTheJobLatchedWithTheArcOff) {
   (void)run(c, runner, tt);
   ASSERT_EQ(runner.status(), JobRunner::Status::failed) << runner.error();
   const JobPhaseReport& last = runner.phases().back();
-  std::printf("[ job runner ] camera lost at 33 s: %s %s %s (%s) at %.2f s\n", runner.weld(last.weld).name.c_str(),
+  std::printf("[ job runner ] camera lost at 50 s: %s %s %s (%s) at %.2f s\n", runner.weld(last.weld).name.c_str(),
               to_string(last.step), last.state.c_str(), last.fault_detail.c_str(), c.clock.now_s());
   EXPECT_EQ(last.weld, 1u);
+  EXPECT_EQ(last.step, JobStep::track);
   EXPECT_EQ(last.state, "FAULT");
   EXPECT_NE(last.fault_detail.find("Flag_cam"), std::string::npos) << last.fault_detail;
   ASSERT_NE(runner.pipeline(), nullptr);

@@ -9,6 +9,10 @@
 //            clearance height, down to the approach point on the sphere of eq. 25) and the
 //            scan pose, flown by a move pipeline (PipelineConfig::move_waypoints, MOVING,
 //            the arc off, camera and robot watched by the supervisor);
+//     search the exact start (MULTI Fig. 11): a search pipeline (PipelineConfig::search,
+//            SEARCHING) moves the robot along +-Gamma at 3 mm/s until the stripe's length
+//            passes the threshold; the start is the seam line measured past the crossing;
+//     to_start back to the scan pose at the found start (a move, as above);
 //     track  a tracking pipeline with the weld's torch angles (alpha, beta, d) and its
 //            posture change at x_m: APPROACH (creeping along the seam until the look-ahead
 //            buffer holds the start), TRACKING with the arc on, FINISHING, FINISHED with
@@ -55,6 +59,10 @@ struct JobWeldPlan {
 };
 
 struct JobRunnerConfig {
+  /// The exact start searched along Gamma before tracking (false: tracking begins at the
+  /// localised x0, its APPROACH creeping on to the first valid frames).
+  bool search = true;
+  SearchPhaseConfig search_phase;   // gamma is each weld's scan direction
   TransitConfig transit;            // up / plane_point_mm: the localised workpiece's top
   double move_speed_mm_s = 60;      // the moves' speed (<= the cell's robot limit)
   double posture_blend_mm = 10;     // the posture change's blend (PathBuilderConfig::change_blend_mm)
@@ -64,8 +72,8 @@ struct JobRunnerConfig {
   std::function<void(PipelineConfig&)> tweak;
 };
 
-enum class JobStep : std::uint8_t { move, track };
-const char* to_string(JobStep s);  // "move", "track"
+enum class JobStep : std::uint8_t { move, search, to_start, track };
+const char* to_string(JobStep s);  // "move", "search", "to_start", "track"
 
 /// One phase as it ended (or as it is, for the current one).
 struct JobPhaseReport {
@@ -77,6 +85,7 @@ struct JobPhaseReport {
   double started_s = 0, ended_s = -1;  // clock time
   PipelineMetrics metrics;
   double max_deviation_mm = 0;      // tracking: the supervisor's deviation of the tool from the path
+  std::optional<Vec3> found_start_mm;  // search: the start it found (base frame)
 };
 
 class JobRunner {
@@ -105,6 +114,8 @@ class JobRunner {
   std::size_t weld_index() const { return weld_; }
   std::size_t weld_count() const { return welds_.size(); }
   const JobWeldPlan& weld(std::size_t i) const { return welds_.at(i); }
+  /// The start the search found for weld i (nullopt: not searched yet, or no search).
+  std::optional<Vec3> found_start(std::size_t i) const { return found_.at(i); }
   JobStep step() const { return step_; }
   /// Every phase begun so far, the current one last (its state as of the last poll).
   const std::vector<JobPhaseReport>& phases() const { return phases_; }
@@ -120,6 +131,7 @@ class JobRunner {
 
  private:
   bool start_phase(std::size_t weld, JobStep step);
+  JobStep next_step(JobStep s) const;
   void close_phase();
 
   config::CellConfig cell_;
@@ -132,6 +144,7 @@ class JobRunner {
   Starter starter_;
   std::unique_ptr<Pipeline> pipeline_;
   std::vector<JobPhaseReport> phases_;
+  std::vector<std::optional<Vec3>> found_;
   std::size_t weld_ = 0;
   JobStep step_ = JobStep::move;
   Status status_ = Status::running;
