@@ -104,6 +104,11 @@ constexpr double kGroupBoost = 4.0;
 /// Gauss-Newton iterations per distance stage of refine().
 constexpr int kIterations = 10;
 
+/// The residual direction group of a unit vector u (its components quantised to quarters):
+/// refine()'s up-weighting counts the matches per group.
+using GroupKey = std::tuple<long, long, long>;
+GroupKey group_key(const Vec3& u) { return {std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}; }
+
 /// The principal (largest-spread) direction of points projected on the plane of normal n.
 Vec3 principal_axis(const std::vector<Vec3>& pts, const Vec3& n) {
   Vec3 c = Vec3::Zero();
@@ -127,18 +132,6 @@ std::vector<double> stages(double first, double last) {
 }
 
 
-/// ICP of measured points (base frame) on a part's dense model cloud (part frame, the mesh's
-/// exact normals), Gauss-Newton with a Huber kernel, coarse to fine over `distances`.
-///  - point-to-plane, measured -> model: each measured point to the nearest camera-facing
-///    model sample within the stage's distance, the residual along the sample's normal (no
-///    voxel blurring a plate's 10 mm edges, no normal estimated across a corner). Each normal
-///    group (quantised direction) is up-weighted towards the largest group's count, at most
-///    by group_boost, so that a few side-face points are not drowned by a face's many.
-///  - on the last stage, tangential point-to-point both ways (measured -> model and model ->
-///    measured, the model's camera-facing samples off contact faces): what pins a face along
-///    its own plane when no side face is seen: the measured face must lie within the model's
-///    outline and the model's outline must be covered by measured points; the two boundary
-///    biases (the nearest neighbour is inward of a boundary on both clouds) cancel.
 /// One side of a sharp edge of a mesh (part frame): the segment a-b, the face's normal n on
 /// that side and o, in the face's plane, pointing out of the face across the edge.
 struct OutlineEdge {
@@ -204,20 +197,39 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
   }
 }
 
+/// The outline terms of refine() (all optional; each needs the ones before it):
+///  - camera: the camera centre (base frame). A measured point beyond the outline of a face
+///    that faces the camera then counts projectively (where its viewing ray meets the face's
+///    plane, how far beyond the edge) rather than by its whole offset.
+///  - edges: the part's outline edges (outline_edges(), part frame), and
+///  - gaps: the points (base frame) where a camera ray meets the part although its measured
+///    point lies far beyond it. Each gap within twice the stage's distance inside an outline
+///    edge (on that edge's face) pulls the edge back inward past it.
+struct OutlineTerms {
+  const Vec3* camera = nullptr;
+  const std::vector<OutlineEdge>* edges = nullptr;
+  const std::vector<Vec3>* gaps = nullptr;
+};
+
 /// Point-to-mesh ICP: each measured point (base frame) to its exact closest point on the
-/// part's mesh within the stage's distance, Gauss-Newton with a Huber kernel, coarse to fine
-/// over `distances`. Where the closest point lies inside a triangle the residual is along the
-/// triangle's normal (point-to-plane, with the mesh's exact normal: no voxel blurring a
-/// plate's 10 mm edges, no normal estimated across a corner); where it lies on an edge of the
-/// mesh (the measured point is beyond the part's outline) the residual is the whole offset,
+/// part's mesh within the stage's distance, Gauss-Newton with a Huber kernel (huber_mm),
+/// coarse to fine over `distances`, at most `iterations` per stage; the coarse stages (and
+/// every stage when coarse_only) on every 4th point. Where the closest point lies inside a
+/// triangle the residual is along the triangle's normal (point-to-plane, with the mesh's
+/// exact normal: no voxel blurring a plate's 10 mm edges, no normal estimated across a
+/// corner); where it lies on an edge of the mesh (the measured point is beyond the part's
+/// outline) the residual is the whole offset (or, with outline.camera, the projective one),
 /// which pulls the outline over the measured points: that is what pins a face along its own
-/// plane when none of its side faces is seen. Each residual direction group (quantised) is
-/// up-weighted towards the largest group's count, at most by group_boost, so that a few
-/// side-face or outline points are not drowned by a face's many.
+/// plane when none of its side faces is seen. With outline.edges and outline.gaps the
+/// outline is also pulled back inward past the gaps (held from both sides). Each residual
+/// direction group (group_key) is up-weighted towards the largest group's count, at most by
+/// group_boost, so that a few side-face or outline points are not drowned by a face's many.
 Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
                const std::vector<double>& distances, double huber_mm, int iterations, bool coarse_only = false,
-               const Vec3* camera = nullptr, const std::vector<OutlineEdge>* edges = nullptr,
-               const std::vector<Vec3>* gaps = nullptr, double group_boost = kGroupBoost) {
+               const OutlineTerms& outline = {}, double group_boost = kGroupBoost) {
+  const Vec3* camera = outline.camera;
+  const std::vector<OutlineEdge>* edges = outline.edges;
+  const std::vector<Vec3>* gaps = outline.gaps;
   Refined out;
   out.base_T_part = base_T_part;
   if (meas.size() < 10) return out;
@@ -229,7 +241,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
     // The coarse stages on every 4th point (they only bring the pose within the next stage's
     // reach), the last on all.
     const std::size_t stride = stage + 1 == distances.size() && !coarse_only ? 1 : 4;
-    std::map<std::tuple<long, long, long>, double> group_count;
+    std::map<GroupKey, double> group_count;
     for (int it = 0; it < iterations; ++it) {
       const Transform part_T_base = out.base_T_part.inverse();
       const Vec3 cam_part = camera ? Vec3(part_T_base * *camera) : Vec3::Zero();
@@ -269,9 +281,9 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
           }
         }
         matches.emplace_back(i, u, res);
-        group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+        group_count[group_key(u)] += 1;
       }
-      // Gaps (last stage): where a measured point lies far beyond the part although its ray
+      // Gaps: where a measured point lies far beyond the part although its ray
       // meets the part's face near the outline (the camera sees past the edge), the outline
       // is pulled back inward past the ray: with the points beyond the outline pulling it
       // outward, the edge is held from both sides (between the last pixel on the face and the
@@ -297,7 +309,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
           c.push_back(q + best_d * best_e->o);
           matches.emplace_back(pp.size() - 1, best_e->o, -best_d);
           const Vec3& u = best_e->o;
-          group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+          group_count[group_key(u)] += 1;
         }
       if (matches.size() < 6) return out;
       double largest = 0;
@@ -308,9 +320,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       std::size_t inl = 0;
       for (const auto& [i, u, r] : matches) {
         const double ar = std::abs(r);
-        const double gw = std::min(group_boost, std::sqrt(largest / group_count[{std::lround(u.x() * 4),
-                                                                                  std::lround(u.y() * 4),
-                                                                                  std::lround(u.z() * 4)}]));
+        const double gw = std::min(group_boost, std::sqrt(largest / group_count[group_key(u)]));
         const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw;
         Vec6 J;
         J.head<3>() = pp[i].cross(u);
@@ -1085,7 +1095,7 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     }
     lap("gaps", gaps.size());
     pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
-                  kIterations, /*coarse_only=*/false, &cam, &edges, &gaps)
+                  kIterations, /*coarse_only=*/false, OutlineTerms{&cam, &edges, &gaps})
                .base_T_part;
   }
   r.base_T_cad = pose;
