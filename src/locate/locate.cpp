@@ -133,9 +133,10 @@ std::vector<double> stages(double first, double last) {
 
 
 /// One side of a sharp edge of a mesh (part frame): the segment a-b, the face's normal n on
-/// that side and o, in the face's plane, pointing out of the face across the edge.
+/// that side and o, in the face's plane, pointing out of the face across the edge; n2 the
+/// normal of the face across the edge (zero on an open edge).
 struct OutlineEdge {
-  Vec3 a, b, n, o;
+  Vec3 a, b, n, o, n2;
 };
 
 /// The sides of a mesh's sharp edges (dihedral angle above 30 degrees, or open edges).
@@ -160,10 +161,12 @@ std::vector<OutlineEdge> outline_edges(const Mesh& m) {
     if (!sharp) continue;
     const Vec3& a = m.vertices[static_cast<std::size_t>(e.first)];
     const Vec3& b = m.vertices[static_cast<std::size_t>(e.second)];
-    for (const auto& [n, third] : sides) {
+    for (std::size_t k = 0; k < sides.size(); ++k) {
+      const auto& [n, third] = sides[k];
       Vec3 o = (b - a).cross(n).normalized();
       if (o.dot(third - a) > 0) o = -o;
-      out.push_back({a, b, n, o});
+      const Vec3 n2 = sides.size() == 2 ? sides[1 - k].first : Vec3::Zero();
+      out.push_back({a, b, n, o, n2});
     }
   }
   return out;
@@ -197,6 +200,14 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
   }
 }
 
+/// The camera's measured points as rays from the camera centre (base frame): direction (unit)
+/// and range.
+struct Rays {
+  Vec3 origin = Vec3::Zero();
+  std::vector<float> dirs;   // 3 per ray
+  std::vector<float> range;  // mm
+};
+
 /// The outline terms of refine() (all optional; each needs the ones before it):
 ///  - camera: the camera centre (base frame). A measured point beyond the outline of a face
 ///    that faces the camera then counts projectively (where its viewing ray meets the face's
@@ -205,10 +216,21 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
 ///  - gaps: the points (base frame) where a camera ray meets the part although its measured
 ///    point lies far beyond it. Each gap within twice the stage's distance inside an outline
 ///    edge (on that edge's face) pulls the edge back inward past it.
+///  - rays (with camera and edges): the camera's rays. A silhouette edge (its face well seen,
+///    cos > 0.5, the face across it turned away from the camera) is then fitted from the rays
+///    alone, in place of the two terms above: in a band of band_mm either side of the edge,
+///    the rays meeting the face's plane whose point lies on it (within on_tol_mm along the
+///    normal) and those whose point lies far beyond it (more than off_tol_mm). The pixels
+///    sample the plane evenly on both sides, so the edge is where the counts say: at
+///    band_mm * (on - off) / (on + off) from where the model has it (per 40 mm of edge). The
+///    edge lies between the last pixel on the face and the first past it, and that count puts
+///    it halfway, unbiased, whereas the outline and gap terms leave it anywhere in between.
 struct OutlineTerms {
   const Vec3* camera = nullptr;
   const std::vector<OutlineEdge>* edges = nullptr;
   const std::vector<Vec3>* gaps = nullptr;
+  const Rays* rays = nullptr;
+  double band_mm = 9, on_tol_mm = 2.5, off_tol_mm = 10;
 };
 
 /// Point-to-mesh ICP: each measured point (base frame) to its exact closest point on the
@@ -236,8 +258,55 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
   using Vec6 = Eigen::Matrix<double, 6, 1>;
   using Mat6 = Eigen::Matrix<double, 6, 6>;
   std::vector<Vec3> pp, c, cn;
+  // The silhouette edges fitted from the rays (OutlineTerms::rays), each with the rays that
+  // meet its face's plane near it (at the stage's starting pose).
+  struct FittedEdge {
+    const OutlineEdge* edge;
+    std::vector<std::size_t> rays;
+  };
+  std::vector<FittedEdge> fitted;
+  const double band = outline.band_mm;
+  std::vector<bool> active;  // per fitted edge: the rays held it (this iteration)
+  std::string edge_note;     // (debug)
+  const bool debug = std::getenv("SEAMTRACK_LOCATE_DEBUG") != nullptr;
+  // Whether a closest point (part frame) lies on an active fitted edge.
+  auto on_fitted = [&](const Vec3& q) {
+    for (std::size_t fi = 0; fi < fitted.size(); ++fi) {
+      if (!active[fi]) continue;
+      const FittedEdge& fe = fitted[fi];
+      const Vec3 ab = fe.edge->b - fe.edge->a;
+      const double t = std::clamp(ab.dot(q - fe.edge->a) / ab.squaredNorm(), 0.0, 1.0);
+      if ((fe.edge->a + t * ab - q).norm() < 0.05) return true;
+    }
+    return false;
+  };
   for (std::size_t stage = 0; stage < distances.size(); ++stage) {
     const double dist = distances[stage];
+    // The fitted edges' rays, chosen at the stage's starting pose (the plate may have moved
+    // by tens of mm in the stages before).
+    fitted.clear();
+    if (camera && edges && outline.rays) {
+      const Rays& rs = *outline.rays;
+      const Transform part_T_base0 = out.base_T_part.inverse();
+      const Vec3 cam0 = part_T_base0 * rs.origin;
+      for (const OutlineEdge& oe : *edges) {
+        const Vec3 to_cam = cam0 - 0.5 * (oe.a + oe.b);
+        if (oe.n.dot(to_cam) < 0.5 * to_cam.norm() || oe.n2.dot(to_cam) > 0) continue;
+        const Vec3 ab = oe.b - oe.a;
+        if (ab.norm() < 4 * band) continue;
+        FittedEdge fe{&oe, {}};
+        for (std::size_t k = 0; k < rs.range.size(); ++k) {
+          const Vec3 d = part_T_base0.linear() * Vec3(static_cast<double>(rs.dirs[3 * k]), static_cast<double>(rs.dirs[3 * k + 1]),
+                                                      static_cast<double>(rs.dirs[3 * k + 2]));
+          const double den = oe.n.dot(d);
+          if (!(den < -0.3)) continue;
+          const Vec3 q = cam0 + (oe.n.dot(oe.a - cam0) / den) * d;
+          const double t = ab.dot(q - oe.a) / ab.squaredNorm();
+          if (std::abs(oe.o.dot(q - oe.a)) <= 3 * band && t >= 0 && t <= 1) fe.rays.push_back(k);
+        }
+        if (fe.rays.size() >= 20) fitted.push_back(std::move(fe));
+      }
+    }
     // The coarse stages on every 4th point (they only bring the pose within the next stage's
     // reach), the last on all.
     const std::size_t stride = stage + 1 == distances.size() && !coarse_only ? 1 : 4;
@@ -248,16 +317,76 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       pp.clear();
       for (std::size_t i = 0; i < meas.size(); i += stride) pp.push_back(part_T_base * meas[i]);
       closest_points(scene, pp, c, cn);
+      const std::size_t n_pts = pp.size();
       // Residual direction and offset per match.
-      std::vector<std::tuple<std::size_t, Vec3, double>> matches;
+      std::vector<std::tuple<std::size_t, Vec3, double, double>> matches;  // point, direction, residual, weight
       group_count.clear();
-      for (std::size_t i = 0; i < pp.size(); ++i) {
+      // The fitted edges: per 40 mm of edge, the rays in the band either side of it on its
+      // face's plane, counted on it or past it; the edge moved to where the counts put it
+      // (one match of the edge's point there, weighted by the rays counted).
+      constexpr double kBinMm = 40;
+      active.assign(fitted.size(), false);
+      edge_note.clear();
+      for (std::size_t fi = 0; fi < fitted.size(); ++fi) {
+        const FittedEdge& fe = fitted[fi];
+        const OutlineEdge& oe = *fe.edge;
+        const Rays& rs = *outline.rays;
+        const Vec3 ab = oe.b - oe.a;
+        const double len_e = ab.norm();
+        const std::size_t bins = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(len_e / kBinMm)));
+        std::vector<std::size_t> n_on(bins, 0), n_off(bins, 0), n_other(bins, 0);
+        const double margin = (band + 2) / len_e;  // away from the corners
+        for (const std::size_t k : fe.rays) {
+          const Vec3 d = part_T_base.linear() * Vec3(static_cast<double>(rs.dirs[3 * k]), static_cast<double>(rs.dirs[3 * k + 1]),
+                                                     static_cast<double>(rs.dirs[3 * k + 2]));
+          const double den = oe.n.dot(d);
+          if (!(den < -0.3)) continue;
+          const double tp = oe.n.dot(oe.a - cam_part) / den;
+          const Vec3 q = cam_part + tp * d;
+          if (std::abs(oe.o.dot(q - oe.a)) > band) continue;
+          const double t = ab.dot(q - oe.a) / ab.squaredNorm();
+          if (t < margin || t > 1 - margin) continue;
+          const std::size_t bin = std::min(bins - 1, static_cast<std::size_t>(t * static_cast<double>(bins)));
+          const double behind = (static_cast<double>(rs.range[k]) - tp) * -den;  // along the normal
+          if (std::abs(behind) <= outline.on_tol_mm)
+            ++n_on[bin];
+          else if (behind > outline.off_tol_mm)
+            ++n_off[bin];
+          else
+            ++n_other[bin];
+        }
+        if (debug && it == 0) {
+          std::size_t on = 0, off = 0, other = 0;
+          for (std::size_t b = 0; b < bins; ++b) {
+            on += n_on[b];
+            off += n_off[b];
+            other += n_other[b];
+          }
+          std::fprintf(stderr, "  fitted edge %zu: o %.2f %.2f %.2f, n %.2f %.2f %.2f: %zu rays, %zu on, %zu off, %zu other\n", fi,
+                       oe.o.x(), oe.o.y(), oe.o.z(), oe.n.x(), oe.n.y(), oe.n.z(), fe.rays.size(), on, off, other);
+        }
+        for (std::size_t b = 0; b < bins; ++b) {
+          const double total = static_cast<double>(n_on[b] + n_off[b]);
+          if (n_on[b] < 3 || n_off[b] < 3 || static_cast<double>(n_other[b]) > 0.1 * total) continue;
+          const double s_edge = band * (static_cast<double>(n_on[b]) - static_cast<double>(n_off[b])) / total;
+          const double tm = std::clamp((static_cast<double>(b) + 0.5) / static_cast<double>(bins), margin, 1 - margin);
+          pp.push_back(oe.a + tm * ab + s_edge * oe.o);
+          c.push_back(oe.a + tm * ab);
+          matches.emplace_back(pp.size() - 1, oe.o, s_edge, total);
+          group_count[group_key(oe.o)] += total;
+          active[fi] = true;
+          if (debug) edge_note += " [" + std::to_string(fi) + ":" + std::to_string(s_edge).substr(0, 5) + "/" +
+                                  std::to_string(n_on[b]) + "," + std::to_string(n_off[b]) + "]";
+        }
+      }
+      for (std::size_t i = 0; i < n_pts; ++i) {
         const Vec3 e = pp[i] - c[i];
         const double len = e.norm();
         if (!(len <= dist)) continue;
         Vec3 u = cn[i];
         double res = u.dot(e);
         if (len > 1e-6 && std::abs(u.dot(e)) < 0.999 * len) {  // on an edge of the mesh
+          if (!fitted.empty() && on_fitted(c[i])) continue;  // that edge is fitted from the rays
           u = e / len;
           res = len;
           const Vec3 to_cam = cam_part - c[i];
@@ -280,7 +409,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
             }
           }
         }
-        matches.emplace_back(i, u, res);
+        matches.emplace_back(i, u, res, 1.0);
         group_count[group_key(u)] += 1;
       }
       // Gaps: where a measured point lies far beyond the part although its ray
@@ -305,9 +434,12 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
             }
           }
           if (!best_e || !(best_d > 0)) continue;  // beyond the edge already: nothing to pull
+          bool skip = false;
+          for (std::size_t fi = 0; fi < fitted.size(); ++fi) skip = skip || (active[fi] && fitted[fi].edge == best_e);
+          if (skip) continue;  // that edge is fitted from the rays
           pp.push_back(q);
           c.push_back(q + best_d * best_e->o);
-          matches.emplace_back(pp.size() - 1, best_e->o, -best_d);
+          matches.emplace_back(pp.size() - 1, best_e->o, -best_d, 1.0);
           const Vec3& u = best_e->o;
           group_count[group_key(u)] += 1;
         }
@@ -318,10 +450,10 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       Vec6 g6 = Vec6::Zero();
       double sum_r2 = 0;
       std::size_t inl = 0;
-      for (const auto& [i, u, r] : matches) {
+      for (const auto& [i, u, r, mw] : matches) {
         const double ar = std::abs(r);
         const double gw = std::min(group_boost, std::sqrt(largest / group_count[group_key(u)]));
-        const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw;
+        const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw * mw;
         Vec6 J;
         J.head<3>() = pp[i].cross(u);
         J.tail<3>() = u;
@@ -343,8 +475,8 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       out.rmse_mm = inl ? std::sqrt(sum_r2 / static_cast<double>(inl)) : 0;
       if (angle < 1e-6 && xi.tail<3>().norm() < 1e-4) break;
     }
-    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
-      std::fprintf(stderr, "  refine d=%.2f:", dist);
+    if (debug) {
+      std::fprintf(stderr, "  refine d=%.2f (%zu edges fitted from the rays%s):", dist, fitted.size(), edge_note.c_str());
       for (const auto& [key, v] : group_count)
         std::fprintf(stderr, " (%ld,%ld,%ld):%.0f", std::get<0>(key), std::get<1>(key), std::get<2>(key), v);
       std::fprintf(stderr, "\n");
@@ -352,14 +484,6 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
   }
   return out;
 }
-
-/// The camera's measured points as rays from the camera centre (base frame): direction (unit)
-/// and range.
-struct Rays {
-  Vec3 origin = Vec3::Zero();
-  std::vector<float> dirs;   // 3 per ray
-  std::vector<float> range;  // mm
-};
 
 Rays camera_rays(const Cloud& camera_cloud, const Transform& base_T_camera, double max_depth_mm, std::size_t stride) {
   Rays out;
@@ -1095,7 +1219,9 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     }
     lap("gaps", gaps.size());
     pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
-                  kIterations, /*coarse_only=*/false, OutlineTerms{&cam, &edges, &gaps})
+                  kIterations, /*coarse_only=*/false,
+                  OutlineTerms{&cam, &edges, &gaps, &all_rays, 3 * p.voxel_mm, p.icp_final_distance_mm,
+                               4 * p.icp_final_distance_mm})
                .base_T_part;
   }
   r.base_T_cad = pose;

@@ -115,12 +115,10 @@ TEST(LocateAccuracy, RandomPlacementsWithClutterAndNoise) {
               kPlacements, worst_c, worst_a, worst_w, total_s / kPlacements, worst_s);
 }
 
-// DISABLED: the 0.3 mm is not met yet (docs/localisation.md): every part is found
-// and accepted (no 180° turn any more), trial 2 within 0.10 mm, but the variation is relative
-// to the plate's estimate and the plate is 0.52 mm (trial 0) and 0.35 mm (trial 1) off along
-// its long side, where only its two outlines (no side face seen) hold it: stiffener errors
-// 0.30-0.53 mm. Run it with --gtest_also_run_disabled_tests --gtest_filter='LocateAccuracy.*'.
-TEST(LocateAccuracy, DISABLED_AssemblyVariations) {
+// The figure: every stiffener's shift within 0.3 mm of the truth. Measured
+// (docs/localisation.md): worst 0.09 mm over the three trials (before the plate's silhouette
+// edges were fitted from the rays: 0.53 mm, the plate off along its long side). ~30 s.
+TEST(LocateAccuracy, AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);
   double worst = 0;
