@@ -220,11 +220,12 @@ struct Rays {
 ///    cos > 0.5, the face across it turned away from the camera) is then fitted from the rays
 ///    alone, in place of the two terms above: in a band of band_mm either side of the edge,
 ///    the rays meeting the face's plane whose point lies on it (within on_tol_mm along the
-///    normal) and those whose point lies far beyond it (more than off_tol_mm). The pixels
-///    sample the plane evenly on both sides, so the edge is where the counts say: at
-///    band_mm * (on - off) / (on + off) from where the model has it (per 40 mm of edge). The
-///    edge lies between the last pixel on the face and the first past it, and that count puts
-///    it halfway, unbiased, whereas the outline and gap terms leave it anywhere in between.
+///    normal) and those whose point lies far beyond it (more than off_tol_mm). The edge lies
+///    between the last ray on the face and the first past it (the rays' directions are their
+///    pixels' own, exact): per 40 mm of edge it is put halfway between them, whereas the
+///    outline and gap terms leave it anywhere in between (a dead band of a pixel's footprint).
+///    (Tried first: the edge from the counts on and past in the band; the band's own ends
+///    fall between pixel rows alike along an edge nearly parallel to them, up to 1 mm off.)
 struct OutlineTerms {
   const Vec3* camera = nullptr;
   const std::vector<OutlineEdge>* edges = nullptr;
@@ -322,8 +323,10 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       std::vector<std::tuple<std::size_t, Vec3, double, double>> matches;  // point, direction, residual, weight
       group_count.clear();
       // The fitted edges: per 40 mm of edge, the rays in the band either side of it on its
-      // face's plane, counted on it or past it; the edge moved to where the counts put it
-      // (one match of the edge's point there, weighted by the rays counted).
+      // face's plane, on it or past it; the edge moved to halfway between the last on and the
+      // first past (one match of the edge's point there, weighted by the rays counted). A bin
+      // is skipped with fewer than 3 of either, or more than 10 % of its rays neither (in
+      // front of the plane: hidden; or just behind it).
       constexpr double kBinMm = 40;
       active.assign(fitted.size(), false);
       edge_note.clear();
@@ -335,6 +338,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
         const double len_e = ab.norm();
         const std::size_t bins = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(len_e / kBinMm)));
         std::vector<std::size_t> n_on(bins, 0), n_off(bins, 0), n_other(bins, 0);
+        std::vector<std::vector<std::pair<double, bool>>> along(bins);  // per bin: s, on the face
         const double margin = (band + 2) / len_e;  // away from the corners
         for (const std::size_t k : fe.rays) {
           const Vec3 d = part_T_base.linear() * Vec3(static_cast<double>(rs.dirs[3 * k]), static_cast<double>(rs.dirs[3 * k + 1]),
@@ -348,12 +352,15 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
           if (t < margin || t > 1 - margin) continue;
           const std::size_t bin = std::min(bins - 1, static_cast<std::size_t>(t * static_cast<double>(bins)));
           const double behind = (static_cast<double>(rs.range[k]) - tp) * -den;  // along the normal
-          if (std::abs(behind) <= outline.on_tol_mm)
+          if (std::abs(behind) <= outline.on_tol_mm) {
             ++n_on[bin];
-          else if (behind > outline.off_tol_mm)
+            along[bin].emplace_back(oe.o.dot(q - oe.a), true);
+          } else if (behind > outline.off_tol_mm) {
             ++n_off[bin];
-          else
+            along[bin].emplace_back(oe.o.dot(q - oe.a), false);
+          } else {
             ++n_other[bin];
+          }
         }
         if (debug && it == 0) {
           std::size_t on = 0, off = 0, other = 0;
@@ -368,7 +375,21 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
         for (std::size_t b = 0; b < bins; ++b) {
           const double total = static_cast<double>(n_on[b] + n_off[b]);
           if (n_on[b] < 3 || n_off[b] < 3 || static_cast<double>(n_other[b]) > 0.1 * total) continue;
-          const double s_edge = band * (static_cast<double>(n_on[b]) - static_cast<double>(n_off[b])) / total;
+          // The edge between the last ray on the face and the first past it: the threshold
+          // along s that misclassifies fewest rays (a stray pixel does not move it), the
+          // middle of its gap.
+          std::vector<std::pair<double, bool>>& v = along[b];
+          std::sort(v.begin(), v.end());
+          std::size_t errs = n_on[b], best_errs = errs, best_k = 0;  // threshold before v[k]: all "past"
+          for (std::size_t k = 0; k < v.size(); ++k) {
+            errs = v[k].second ? errs - 1 : errs + 1;  // threshold after v[k]
+            if (errs < best_errs) {
+              best_errs = errs;
+              best_k = k + 1;
+            }
+          }
+          if (best_k == 0 || best_k == v.size() || best_errs > 2) continue;
+          const double s_edge = 0.5 * (v[best_k - 1].first + v[best_k].first);
           const double tm = std::clamp((static_cast<double>(b) + 0.5) / static_cast<double>(bins), margin, 1 - margin);
           pp.push_back(oe.a + tm * ab + s_edge * oe.o);
           c.push_back(oe.a + tm * ab);

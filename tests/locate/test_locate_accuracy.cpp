@@ -78,8 +78,8 @@ Errors errors(const Transform& est, const Transform& truth) {
 }
 
 // The figure: all 20 placements found (none refused) within 0.5 mm / 0.2°. Measured
-// (docs/localisation.md): worst centre 0.35 mm, 0.05°, weld points 0.47 mm; ~10 s per
-// localisation in Release with OMP_NUM_THREADS=1 (3.5 min for the test; more on a loaded
+// (docs/localisation.md): worst centre 0.15 mm, 0.03°, weld points 0.30 mm; ~10 s per
+// localisation in Release with OMP_NUM_THREADS=1 (3.4 min for the test; more on a loaded
 // machine). The per-placement figures are printed.
 TEST(LocateAccuracy, RandomPlacementsWithClutterAndNoise) {
   std::mt19937_64 rng(2026);
@@ -116,8 +116,9 @@ TEST(LocateAccuracy, RandomPlacementsWithClutterAndNoise) {
 }
 
 // The figure: every stiffener's shift within 0.3 mm of the truth. Measured
-// (docs/localisation.md): worst 0.09 mm over the three trials (before the plate's silhouette
-// edges were fitted from the rays: 0.53 mm, the plate off along its long side). ~30 s.
+// (docs/localisation.md): worst 0.13 mm over the three trials, the plate within 0.04 mm
+// (before the plate's silhouette edges were fitted from the rays: 0.53 mm, the plate 0.52 mm
+// off along its long side). ~30 s in Release.
 TEST(LocateAccuracy, AssemblyVariations) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> off(-8, 8), yaw(-1 * kDeg, 1 * kDeg);
