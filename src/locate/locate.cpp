@@ -104,6 +104,11 @@ constexpr double kGroupBoost = 4.0;
 /// Gauss-Newton iterations per distance stage of refine().
 constexpr int kIterations = 10;
 
+/// The residual direction group of a unit vector u (its components quantised to quarters):
+/// refine()'s up-weighting counts the matches per group.
+using GroupKey = std::tuple<long, long, long>;
+GroupKey group_key(const Vec3& u) { return {std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}; }
+
 /// The principal (largest-spread) direction of points projected on the plane of normal n.
 Vec3 principal_axis(const std::vector<Vec3>& pts, const Vec3& n) {
   Vec3 c = Vec3::Zero();
@@ -127,22 +132,11 @@ std::vector<double> stages(double first, double last) {
 }
 
 
-/// ICP of measured points (base frame) on a part's dense model cloud (part frame, the mesh's
-/// exact normals), Gauss-Newton with a Huber kernel, coarse to fine over `distances`.
-///  - point-to-plane, measured -> model: each measured point to the nearest camera-facing
-///    model sample within the stage's distance, the residual along the sample's normal (no
-///    voxel blurring a plate's 10 mm edges, no normal estimated across a corner). Each normal
-///    group (quantised direction) is up-weighted towards the largest group's count, at most
-///    by group_boost, so that a few side-face points are not drowned by a face's many.
-///  - on the last stage, tangential point-to-point both ways (measured -> model and model ->
-///    measured, the model's camera-facing samples off contact faces): what pins a face along
-///    its own plane when no side face is seen: the measured face must lie within the model's
-///    outline and the model's outline must be covered by measured points; the two boundary
-///    biases (the nearest neighbour is inward of a boundary on both clouds) cancel.
 /// One side of a sharp edge of a mesh (part frame): the segment a-b, the face's normal n on
-/// that side and o, in the face's plane, pointing out of the face across the edge.
+/// that side and o, in the face's plane, pointing out of the face across the edge; n2 the
+/// normal of the face across the edge (zero on an open edge).
 struct OutlineEdge {
-  Vec3 a, b, n, o;
+  Vec3 a, b, n, o, n2;
 };
 
 /// The sides of a mesh's sharp edges (dihedral angle above 30 degrees, or open edges).
@@ -167,10 +161,12 @@ std::vector<OutlineEdge> outline_edges(const Mesh& m) {
     if (!sharp) continue;
     const Vec3& a = m.vertices[static_cast<std::size_t>(e.first)];
     const Vec3& b = m.vertices[static_cast<std::size_t>(e.second)];
-    for (const auto& [n, third] : sides) {
+    for (std::size_t k = 0; k < sides.size(); ++k) {
+      const auto& [n, third] = sides[k];
       Vec3 o = (b - a).cross(n).normalized();
       if (o.dot(third - a) > 0) o = -o;
-      out.push_back({a, b, n, o});
+      const Vec3 n2 = sides.size() == 2 ? sides[1 - k].first : Vec3::Zero();
+      out.push_back({a, b, n, o, n2});
     }
   }
   return out;
@@ -204,48 +200,214 @@ void closest_points(open3d::t::geometry::RaycastingScene& scene, const std::vect
   }
 }
 
+/// The camera's measured points as rays from the camera centre (base frame): direction (unit)
+/// and range.
+struct Rays {
+  Vec3 origin = Vec3::Zero();
+  std::vector<float> dirs;   // 3 per ray
+  std::vector<float> range;  // mm
+};
+
+/// The outline terms of refine() (all optional; each needs the ones before it):
+///  - camera: the camera centre (base frame). A measured point beyond the outline of a face
+///    that faces the camera then counts projectively (where its viewing ray meets the face's
+///    plane, how far beyond the edge) rather than by its whole offset.
+///  - edges: the part's outline edges (outline_edges(), part frame), and
+///  - gaps: the points (base frame) where a camera ray meets the part although its measured
+///    point lies far beyond it. Each gap within twice the stage's distance inside an outline
+///    edge (on that edge's face) pulls the edge back inward past it.
+///  - rays (with camera and edges): the camera's rays. A silhouette edge (its face well seen,
+///    cos > 0.5, the face across it turned away from the camera) is then fitted from the rays
+///    alone, in place of the two terms above: in a band of band_mm either side of the edge,
+///    the rays meeting the face's plane whose point lies on it (within on_tol_mm along the
+///    normal) and those whose point lies far beyond it (more than off_tol_mm). The edge lies
+///    between the last ray on the face and the first past it (the rays' directions are their
+///    pixels' own, exact): per 40 mm of edge it is put halfway between them, whereas the
+///    outline and gap terms leave it anywhere in between (a dead band of a pixel's footprint).
+///    (Tried first: the edge from the counts on and past in the band; the band's own ends
+///    fall between pixel rows alike along an edge nearly parallel to them, up to 1 mm off.)
+struct OutlineTerms {
+  const Vec3* camera = nullptr;
+  const std::vector<OutlineEdge>* edges = nullptr;
+  const std::vector<Vec3>* gaps = nullptr;
+  const Rays* rays = nullptr;
+  double band_mm = 9, on_tol_mm = 2.5, off_tol_mm = 10;
+};
+
 /// Point-to-mesh ICP: each measured point (base frame) to its exact closest point on the
-/// part's mesh within the stage's distance, Gauss-Newton with a Huber kernel, coarse to fine
-/// over `distances`. Where the closest point lies inside a triangle the residual is along the
-/// triangle's normal (point-to-plane, with the mesh's exact normal: no voxel blurring a
-/// plate's 10 mm edges, no normal estimated across a corner); where it lies on an edge of the
-/// mesh (the measured point is beyond the part's outline) the residual is the whole offset,
+/// part's mesh within the stage's distance, Gauss-Newton with a Huber kernel (huber_mm),
+/// coarse to fine over `distances`, at most `iterations` per stage; the coarse stages (and
+/// every stage when coarse_only) on every 4th point. Where the closest point lies inside a
+/// triangle the residual is along the triangle's normal (point-to-plane, with the mesh's
+/// exact normal: no voxel blurring a plate's 10 mm edges, no normal estimated across a
+/// corner); where it lies on an edge of the mesh (the measured point is beyond the part's
+/// outline) the residual is the whole offset (or, with outline.camera, the projective one),
 /// which pulls the outline over the measured points: that is what pins a face along its own
-/// plane when none of its side faces is seen. Each residual direction group (quantised) is
-/// up-weighted towards the largest group's count, at most by group_boost, so that a few
-/// side-face or outline points are not drowned by a face's many.
+/// plane when none of its side faces is seen. With outline.edges and outline.gaps the
+/// outline is also pulled back inward past the gaps (held from both sides). Each residual
+/// direction group (group_key) is up-weighted towards the largest group's count, at most by
+/// group_boost, so that a few side-face or outline points are not drowned by a face's many.
 Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, Transform base_T_part,
                const std::vector<double>& distances, double huber_mm, int iterations, bool coarse_only = false,
-               const Vec3* camera = nullptr, const std::vector<OutlineEdge>* edges = nullptr,
-               const std::vector<Vec3>* gaps = nullptr, double group_boost = kGroupBoost) {
+               const OutlineTerms& outline = {}, double group_boost = kGroupBoost) {
+  const Vec3* camera = outline.camera;
+  const std::vector<OutlineEdge>* edges = outline.edges;
+  const std::vector<Vec3>* gaps = outline.gaps;
   Refined out;
   out.base_T_part = base_T_part;
   if (meas.size() < 10) return out;
   using Vec6 = Eigen::Matrix<double, 6, 1>;
   using Mat6 = Eigen::Matrix<double, 6, 6>;
   std::vector<Vec3> pp, c, cn;
+  // The silhouette edges fitted from the rays (OutlineTerms::rays), each with the rays that
+  // meet its face's plane near it (at the stage's starting pose).
+  struct FittedEdge {
+    const OutlineEdge* edge;
+    std::vector<std::size_t> rays;
+  };
+  std::vector<FittedEdge> fitted;
+  const double band = outline.band_mm;
+  std::vector<bool> active;  // per fitted edge: the rays held it (this iteration)
+  std::string edge_note;     // (debug)
+  const bool debug = std::getenv("SEAMTRACK_LOCATE_DEBUG") != nullptr;
+  // Whether a closest point (part frame) lies on an active fitted edge.
+  auto on_fitted = [&](const Vec3& q) {
+    for (std::size_t fi = 0; fi < fitted.size(); ++fi) {
+      if (!active[fi]) continue;
+      const FittedEdge& fe = fitted[fi];
+      const Vec3 ab = fe.edge->b - fe.edge->a;
+      const double t = std::clamp(ab.dot(q - fe.edge->a) / ab.squaredNorm(), 0.0, 1.0);
+      if ((fe.edge->a + t * ab - q).norm() < 0.05) return true;
+    }
+    return false;
+  };
   for (std::size_t stage = 0; stage < distances.size(); ++stage) {
     const double dist = distances[stage];
+    // The fitted edges' rays, chosen at the stage's starting pose (the plate may have moved
+    // by tens of mm in the stages before).
+    fitted.clear();
+    if (camera && edges && outline.rays) {
+      const Rays& rs = *outline.rays;
+      const Transform part_T_base0 = out.base_T_part.inverse();
+      const Vec3 cam0 = part_T_base0 * rs.origin;
+      for (const OutlineEdge& oe : *edges) {
+        const Vec3 to_cam = cam0 - 0.5 * (oe.a + oe.b);
+        if (oe.n.dot(to_cam) < 0.5 * to_cam.norm() || oe.n2.dot(to_cam) > 0) continue;
+        const Vec3 ab = oe.b - oe.a;
+        if (ab.norm() < 4 * band) continue;
+        FittedEdge fe{&oe, {}};
+        for (std::size_t k = 0; k < rs.range.size(); ++k) {
+          const Vec3 d = part_T_base0.linear() * Vec3(static_cast<double>(rs.dirs[3 * k]), static_cast<double>(rs.dirs[3 * k + 1]),
+                                                      static_cast<double>(rs.dirs[3 * k + 2]));
+          const double den = oe.n.dot(d);
+          if (!(den < -0.3)) continue;
+          const Vec3 q = cam0 + (oe.n.dot(oe.a - cam0) / den) * d;
+          const double t = ab.dot(q - oe.a) / ab.squaredNorm();
+          if (std::abs(oe.o.dot(q - oe.a)) <= 3 * band && t >= 0 && t <= 1) fe.rays.push_back(k);
+        }
+        if (fe.rays.size() >= 20) fitted.push_back(std::move(fe));
+      }
+    }
     // The coarse stages on every 4th point (they only bring the pose within the next stage's
     // reach), the last on all.
     const std::size_t stride = stage + 1 == distances.size() && !coarse_only ? 1 : 4;
-    std::map<std::tuple<long, long, long>, double> group_count;
+    std::map<GroupKey, double> group_count;
     for (int it = 0; it < iterations; ++it) {
       const Transform part_T_base = out.base_T_part.inverse();
       const Vec3 cam_part = camera ? Vec3(part_T_base * *camera) : Vec3::Zero();
       pp.clear();
       for (std::size_t i = 0; i < meas.size(); i += stride) pp.push_back(part_T_base * meas[i]);
       closest_points(scene, pp, c, cn);
+      const std::size_t n_pts = pp.size();
       // Residual direction and offset per match.
-      std::vector<std::tuple<std::size_t, Vec3, double>> matches;
+      std::vector<std::tuple<std::size_t, Vec3, double, double>> matches;  // point, direction, residual, weight
       group_count.clear();
-      for (std::size_t i = 0; i < pp.size(); ++i) {
+      // The fitted edges: per 40 mm of edge, the rays in the band either side of it on its
+      // face's plane, on it or past it; the edge moved to halfway between the last on and the
+      // first past (one match of the edge's point there, weighted by the rays counted). A bin
+      // is skipped with fewer than 3 of either, or more than 10 % of its rays neither (in
+      // front of the plane: hidden; or just behind it).
+      constexpr double kBinMm = 40;
+      active.assign(fitted.size(), false);
+      edge_note.clear();
+      for (std::size_t fi = 0; fi < fitted.size(); ++fi) {
+        const FittedEdge& fe = fitted[fi];
+        const OutlineEdge& oe = *fe.edge;
+        const Rays& rs = *outline.rays;
+        const Vec3 ab = oe.b - oe.a;
+        const double len_e = ab.norm();
+        const std::size_t bins = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(len_e / kBinMm)));
+        std::vector<std::size_t> n_on(bins, 0), n_off(bins, 0), n_other(bins, 0);
+        std::vector<std::vector<std::pair<double, bool>>> along(bins);  // per bin: s, on the face
+        const double margin = (band + 2) / len_e;  // away from the corners
+        for (const std::size_t k : fe.rays) {
+          const Vec3 d = part_T_base.linear() * Vec3(static_cast<double>(rs.dirs[3 * k]), static_cast<double>(rs.dirs[3 * k + 1]),
+                                                     static_cast<double>(rs.dirs[3 * k + 2]));
+          const double den = oe.n.dot(d);
+          if (!(den < -0.3)) continue;
+          const double tp = oe.n.dot(oe.a - cam_part) / den;
+          const Vec3 q = cam_part + tp * d;
+          if (std::abs(oe.o.dot(q - oe.a)) > band) continue;
+          const double t = ab.dot(q - oe.a) / ab.squaredNorm();
+          if (t < margin || t > 1 - margin) continue;
+          const std::size_t bin = std::min(bins - 1, static_cast<std::size_t>(t * static_cast<double>(bins)));
+          const double behind = (static_cast<double>(rs.range[k]) - tp) * -den;  // along the normal
+          if (std::abs(behind) <= outline.on_tol_mm) {
+            ++n_on[bin];
+            along[bin].emplace_back(oe.o.dot(q - oe.a), true);
+          } else if (behind > outline.off_tol_mm) {
+            ++n_off[bin];
+            along[bin].emplace_back(oe.o.dot(q - oe.a), false);
+          } else {
+            ++n_other[bin];
+          }
+        }
+        if (debug && it == 0) {
+          std::size_t on = 0, off = 0, other = 0;
+          for (std::size_t b = 0; b < bins; ++b) {
+            on += n_on[b];
+            off += n_off[b];
+            other += n_other[b];
+          }
+          std::fprintf(stderr, "  fitted edge %zu: o %.2f %.2f %.2f, n %.2f %.2f %.2f: %zu rays, %zu on, %zu off, %zu other\n", fi,
+                       oe.o.x(), oe.o.y(), oe.o.z(), oe.n.x(), oe.n.y(), oe.n.z(), fe.rays.size(), on, off, other);
+        }
+        for (std::size_t b = 0; b < bins; ++b) {
+          const double total = static_cast<double>(n_on[b] + n_off[b]);
+          if (n_on[b] < 3 || n_off[b] < 3 || static_cast<double>(n_other[b]) > 0.1 * total) continue;
+          // The edge between the last ray on the face and the first past it: the threshold
+          // along s that misclassifies fewest rays (a stray pixel does not move it), the
+          // middle of its gap.
+          std::vector<std::pair<double, bool>>& v = along[b];
+          std::sort(v.begin(), v.end());
+          std::size_t errs = n_on[b], best_errs = errs, best_k = 0;  // threshold before v[k]: all "past"
+          for (std::size_t k = 0; k < v.size(); ++k) {
+            errs = v[k].second ? errs - 1 : errs + 1;  // threshold after v[k]
+            if (errs < best_errs) {
+              best_errs = errs;
+              best_k = k + 1;
+            }
+          }
+          if (best_k == 0 || best_k == v.size() || best_errs > 2) continue;
+          const double s_edge = 0.5 * (v[best_k - 1].first + v[best_k].first);
+          const double tm = std::clamp((static_cast<double>(b) + 0.5) / static_cast<double>(bins), margin, 1 - margin);
+          pp.push_back(oe.a + tm * ab + s_edge * oe.o);
+          c.push_back(oe.a + tm * ab);
+          matches.emplace_back(pp.size() - 1, oe.o, s_edge, total);
+          group_count[group_key(oe.o)] += total;
+          active[fi] = true;
+          if (debug) edge_note += " [" + std::to_string(fi) + ":" + std::to_string(s_edge).substr(0, 5) + "/" +
+                                  std::to_string(n_on[b]) + "," + std::to_string(n_off[b]) + "]";
+        }
+      }
+      for (std::size_t i = 0; i < n_pts; ++i) {
         const Vec3 e = pp[i] - c[i];
         const double len = e.norm();
         if (!(len <= dist)) continue;
         Vec3 u = cn[i];
         double res = u.dot(e);
         if (len > 1e-6 && std::abs(u.dot(e)) < 0.999 * len) {  // on an edge of the mesh
+          if (!fitted.empty() && on_fitted(c[i])) continue;  // that edge is fitted from the rays
           u = e / len;
           res = len;
           const Vec3 to_cam = cam_part - c[i];
@@ -268,10 +430,10 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
             }
           }
         }
-        matches.emplace_back(i, u, res);
-        group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+        matches.emplace_back(i, u, res, 1.0);
+        group_count[group_key(u)] += 1;
       }
-      // Gaps (last stage): where a measured point lies far beyond the part although its ray
+      // Gaps: where a measured point lies far beyond the part although its ray
       // meets the part's face near the outline (the camera sees past the edge), the outline
       // is pulled back inward past the ray: with the points beyond the outline pulling it
       // outward, the edge is held from both sides (between the last pixel on the face and the
@@ -293,11 +455,14 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
             }
           }
           if (!best_e || !(best_d > 0)) continue;  // beyond the edge already: nothing to pull
+          bool skip = false;
+          for (std::size_t fi = 0; fi < fitted.size(); ++fi) skip = skip || (active[fi] && fitted[fi].edge == best_e);
+          if (skip) continue;  // that edge is fitted from the rays
           pp.push_back(q);
           c.push_back(q + best_d * best_e->o);
-          matches.emplace_back(pp.size() - 1, best_e->o, -best_d);
+          matches.emplace_back(pp.size() - 1, best_e->o, -best_d, 1.0);
           const Vec3& u = best_e->o;
-          group_count[{std::lround(u.x() * 4), std::lround(u.y() * 4), std::lround(u.z() * 4)}] += 1;
+          group_count[group_key(u)] += 1;
         }
       if (matches.size() < 6) return out;
       double largest = 0;
@@ -306,12 +471,10 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       Vec6 g6 = Vec6::Zero();
       double sum_r2 = 0;
       std::size_t inl = 0;
-      for (const auto& [i, u, r] : matches) {
+      for (const auto& [i, u, r, mw] : matches) {
         const double ar = std::abs(r);
-        const double gw = std::min(group_boost, std::sqrt(largest / group_count[{std::lround(u.x() * 4),
-                                                                                  std::lround(u.y() * 4),
-                                                                                  std::lround(u.z() * 4)}]));
-        const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw;
+        const double gw = std::min(group_boost, std::sqrt(largest / group_count[group_key(u)]));
+        const double w = (ar <= huber_mm ? 1.0 : huber_mm / ar) * gw * mw;
         Vec6 J;
         J.head<3>() = pp[i].cross(u);
         J.tail<3>() = u;
@@ -333,8 +496,8 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       out.rmse_mm = inl ? std::sqrt(sum_r2 / static_cast<double>(inl)) : 0;
       if (angle < 1e-6 && xi.tail<3>().norm() < 1e-4) break;
     }
-    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
-      std::fprintf(stderr, "  refine d=%.2f:", dist);
+    if (debug) {
+      std::fprintf(stderr, "  refine d=%.2f (%zu edges fitted from the rays%s):", dist, fitted.size(), edge_note.c_str());
       for (const auto& [key, v] : group_count)
         std::fprintf(stderr, " (%ld,%ld,%ld):%.0f", std::get<0>(key), std::get<1>(key), std::get<2>(key), v);
       std::fprintf(stderr, "\n");
@@ -342,14 +505,6 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
   }
   return out;
 }
-
-/// The camera's measured points as rays from the camera centre (base frame): direction (unit)
-/// and range.
-struct Rays {
-  Vec3 origin = Vec3::Zero();
-  std::vector<float> dirs;   // 3 per ray
-  std::vector<float> range;  // mm
-};
 
 Rays camera_rays(const Cloud& camera_cloud, const Transform& base_T_camera, double max_depth_mm, std::size_t stride) {
   Rays out;
@@ -1085,7 +1240,9 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
     }
     lap("gaps", gaps.size());
     pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
-                  kIterations, /*coarse_only=*/false, &cam, &edges, &gaps)
+                  kIterations, /*coarse_only=*/false,
+                  OutlineTerms{&cam, &edges, &gaps, &all_rays, 3 * p.voxel_mm, p.icp_final_distance_mm,
+                               4 * p.icp_final_distance_mm})
                .base_T_part;
   }
   r.base_T_cad = pose;
