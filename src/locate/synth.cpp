@@ -46,6 +46,23 @@ std::string vec(const Vec3& v) {
 
 }  // namespace
 
+Result true_result(const job::Job& job, const Transform& base_T_cad, const std::map<std::string, Transform>& variations) {
+  Result truth;
+  truth.status = Status::ok;
+  truth.base_T_cad = base_T_cad;
+  for (const job::Part& p : job.parts) {
+    PartResult pr;
+    pr.name = p.name;
+    pr.reference = p.name == job.reference_part;
+    const auto v = variations.find(p.name);
+    pr.variation = v == variations.end() ? Transform::Identity() : v->second;
+    pr.base_T_part = base_T_cad * pr.variation;
+    pr.ok = true;
+    truth.parts.push_back(pr);
+  }
+  return truth;
+}
+
 Mesh box_mesh(const Vec3& lo, const Vec3& hi) {
   Mesh m;
   for (int i = 0; i < 8; ++i)

@@ -11,6 +11,7 @@
 #include "seamtrack/job/job.hpp"
 #include "seamtrack/locate/file_depth_camera.hpp"
 #include "seamtrack/locate/locate.hpp"
+#include "job_plan.hpp"
 
 #include <numbers>
 #endif
@@ -82,18 +83,7 @@ bool localise_job(const JobArgs& a, seamtrack::runtime::DaemonJob& out) {
   out.welds.clear();
   for (std::size_t i = 0; i < placed.size() && (a.max_welds <= 0 || static_cast<int>(i) < a.max_welds); ++i) {
     const job::Weld& w = job.welds[i];
-    runtime::JobWeldPlan p;
-    p.name = w.name;
-    p.joint = w.joint;
-    p.planned_start_mm = placed[i].start_mm;
-    p.scan_direction = placed[i].scan_direction;
-    p.start_posture = placed[i].start_posture;
-    p.torch = TorchAngles{w.travel_angle_rad, w.work_angle_rad, w.pitch_mm};
-    if (w.posture_change && placed[i].posture_change_mm) {
-      const job::PostureChange& c = *w.posture_change;
-      p.posture_change = runtime::JobWeldPlan::PostureChange{
-          *placed[i].posture_change_mm, TorchAngles{c.travel_angle_rad, c.work_angle_rad, c.pitch_mm}};
-    }
+    const runtime::JobWeldPlan p = programs::plan_weld(w, placed[i]);
     spdlog::info("  weld {}: x0 [{:.2f}, {:.2f}, {:.2f}] mm, x1 [{:.2f}, {:.2f}, {:.2f}] mm", w.name, p.planned_start_mm.x(),
                  p.planned_start_mm.y(), p.planned_start_mm.z(), placed[i].end_mm.x(), placed[i].end_mm.y(),
                  placed[i].end_mm.z());

@@ -1,6 +1,10 @@
 #pragma once
 // Simulator fixtures shared by the simulator's tests.
+#include "seamtrack/sim/scenario.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+
+#include <utility>
+#include <vector>
 
 #include <numbers>
 
@@ -30,6 +34,23 @@ inline sim::JointSpec reference_joint(config::JointType t) {
       break;
   }
   return j;
+}
+
+/// A 90 deg fillet workpiece along the points (base frame, up +Z): a weld of a job.
+inline sim::WorkpieceSpec fillet_spec(std::vector<Vec3> pts) {
+  sim::WorkpieceSpec w;
+  w.joint = config::JointType::fillet;
+  w.groove_angle_rad = std::numbers::pi / 2;
+  w.seam_points_mm = std::move(pts);
+  return w;
+}
+
+/// The simulator's workpiece of a spec (its seam curve and tool poses: the truth).
+inline sim::Workpiece workpiece_of(const sim::WorkpieceSpec& truth) {
+  sim::JointSpec j;
+  j.type = truth.joint;
+  j.groove_angle_rad = truth.groove_angle_rad;
+  return sim::Workpiece(sim::SeamCurve(truth.seam_points_mm), j, truth.up);
 }
 
 }  // namespace seamtrack::test

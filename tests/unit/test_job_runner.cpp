@@ -8,6 +8,7 @@
 #include "seamtrack/runtime/lockstep_clock.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+#include "sim_support.hpp"
 #include "test_support.hpp"
 
 #include <gtest/gtest.h>
@@ -25,20 +26,9 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-sim::WorkpieceSpec fillet(std::vector<Vec3> pts) {
-  sim::WorkpieceSpec w;
-  w.joint = config::JointType::fillet;
-  w.groove_angle_rad = 90 * kDeg;
-  w.seam_points_mm = std::move(pts);
-  return w;
-}
+sim::WorkpieceSpec fillet(std::vector<Vec3> pts) { return test::fillet_spec(std::move(pts)); }
 
-sim::Workpiece workpiece_of(const sim::WorkpieceSpec& truth) {
-  sim::JointSpec j;
-  j.type = truth.joint;
-  j.groove_angle_rad = truth.groove_angle_rad;
-  return sim::Workpiece(sim::SeamCurve(truth.seam_points_mm), j, truth.up);
-}
+using test::workpiece_of;
 
 /// The weld as the localisation placed it: the true start off by `err`, the posture turned
 /// by turn_deg about the base Z.
@@ -62,13 +52,20 @@ std::vector<Vec3> targets(const sim::WorkpieceSpec& truth, const TorchAngles& to
   return out;
 }
 
-/// Distance from p to the polyline through pts.
-double nearest(const std::vector<Vec3>& pts, const Vec3& p) {
+/// Distance from p to the polyline through pts; `beyond` when the nearest point is one of
+/// its ends and p lies past it (along the seam: the stop's overshoot, not a tracking error).
+double nearest(const std::vector<Vec3>& pts, const Vec3& p, bool& beyond) {
   double best = std::numeric_limits<double>::infinity();
+  beyond = false;
   for (std::size_t i = 1; i < pts.size(); ++i) {
     const Vec3 ab = pts[i] - pts[i - 1];
-    const double u = std::clamp((p - pts[i - 1]).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
-    best = std::min(best, (pts[i - 1] + u * ab - p).norm());
+    const double raw = (p - pts[i - 1]).dot(ab) / std::max(ab.squaredNorm(), 1e-12);
+    const double u = std::clamp(raw, 0.0, 1.0);
+    const double d = (pts[i - 1] + u * ab - p).norm();
+    if (d < best) {
+      best = d;
+      beyond = (i == 1 && raw < 0) || (i + 1 == pts.size() && raw > 1);
+    }
   }
   return best;
 }
@@ -112,6 +109,8 @@ JobRunner::Starter lockstep_starter(LockstepClock& clock) {
 
 struct Observed {
   std::vector<double> max_error_mm;  // per weld, while TRACKING / FINISHING
+  std::vector<double> max_error_at_mm;  // ... how far along the weld (from its start)
+  std::vector<double> overshoot_mm;     // per weld: the tool past either end of the targets
   std::vector<double> arc_s;         // per weld: time the welder reported the arc on
   double arc_in_moves_s = 0;
   double wall_s = 0;
@@ -121,6 +120,8 @@ struct Observed {
 Observed run(Cell& c, JobRunner& runner, const std::vector<std::vector<Vec3>>& truth_targets) {
   Observed o;
   o.max_error_mm.assign(runner.weld_count(), 0);
+  o.max_error_at_mm.assign(runner.weld_count(), 0);
+  o.overshoot_mm.assign(runner.weld_count(), 0);
   o.arc_s.assign(runner.weld_count(), 0);
   const auto t0 = std::chrono::steady_clock::now();
   double last_t = c.clock.now_s();
@@ -147,9 +148,17 @@ Observed run(Cell& c, JobRunner& runner, const std::vector<std::vector<Vec3>>& t
     } else {
       if (arc) o.arc_s[w] += t - last_t;
       const PipelineState s = p.state();
-      if (s == PipelineState::tracking || s == PipelineState::finishing)
-        o.max_error_mm[w] =
-            std::max(o.max_error_mm[w], nearest(truth_targets[w], c.sim->robot().true_pose_now().translation()));
+      if (s == PipelineState::tracking || s == PipelineState::finishing) {
+        const Vec3 tool = c.sim->robot().true_pose_now().translation();
+        bool beyond = false;
+        const double e = nearest(truth_targets[w], tool, beyond);
+        if (beyond) {
+          o.overshoot_mm[w] = std::max(o.overshoot_mm[w], e);
+        } else if (e > o.max_error_mm[w]) {
+          o.max_error_mm[w] = e;
+          o.max_error_at_mm[w] = (tool - truth_targets[w].front()).norm();
+        }
+      }
     }
     last_t = t;
   }
@@ -201,8 +210,9 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
                 static_cast<unsigned long long>(r.metrics.commands));
   }
   for (std::size_t i = 0; i < kTruth.size(); ++i)
-    std::printf("[ job runner ]   weld %zu: tracking error max %.3f mm (true tool vs true targets), arc %.1f s\n", i + 1,
-                o.max_error_mm[i], o.arc_s[i]);
+    std::printf("[ job runner ]   weld %zu: tracking error max %.3f mm (true tool vs true targets) %.1f mm from its "
+                "start; %.3f mm past an end; arc %.1f s\n",
+                i + 1, o.max_error_mm[i], o.max_error_at_mm[i], o.overshoot_mm[i], o.arc_s[i]);
   EXPECT_EQ(runner.status(), JobRunner::Status::finished) << runner.error();
   ASSERT_EQ(runner.phases().size(), 12u);  // move, search, to_start, track per weld
   const JobStep order[] = {JobStep::move, JobStep::search, JobStep::to_start, JobStep::track};
@@ -224,7 +234,8 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
   }
   for (std::size_t i = 0; i < kTruth.size(); ++i) {
     EXPECT_GT(o.arc_s[i], 5.0) << "weld " << i + 1;  // 100-120 mm at 8 mm/s, arc on
-    EXPECT_LT(o.max_error_mm[i], 0.6) << "weld " << i + 1;
+    EXPECT_LT(o.max_error_mm[i], 0.3) << "weld " << i + 1;
+    EXPECT_LT(o.overshoot_mm[i], 1.5) << "weld " << i + 1;  // the stop at the plates' end
   }
   EXPECT_EQ(c.sim->welder().state(c.clock.now_s()).arc, hal::ArcState::off);
 }

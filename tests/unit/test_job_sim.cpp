@@ -4,6 +4,7 @@
 #include "seamtrack/runtime/job_sim.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+#include "sim_support.hpp"
 #include "test_support.hpp"
 
 #include <gtest/gtest.h>
@@ -18,22 +19,12 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-sim::WorkpieceSpec fillet(std::vector<Vec3> pts) {
-  sim::WorkpieceSpec w;
-  w.joint = config::JointType::fillet;
-  w.groove_angle_rad = 90 * kDeg;
-  w.seam_points_mm = std::move(pts);
-  return w;
-}
+sim::WorkpieceSpec fillet(std::vector<Vec3> pts) { return test::fillet_spec(std::move(pts)); }
 
 /// The weld as the controller plans it: the true start displaced by `err` (the localisation's
 /// error), the true start posture turned by `turn_deg` about the base Z, Gamma along its X.
 SimJobWeld planned(const std::string& name, const sim::WorkpieceSpec& truth, const Vec3& err, double turn_deg) {
-  sim::JointSpec j;
-  j.type = truth.joint;
-  j.groove_angle_rad = truth.groove_angle_rad;
-  const sim::Workpiece wp(sim::SeamCurve(truth.seam_points_mm), j, truth.up);
-  const Transform start = wp.tool_pose_on_seam(0);
+  const Transform start = test::workpiece_of(truth).tool_pose_on_seam(0);
   SimJobWeld w;
   w.name = name;
   w.truth = truth;

@@ -37,6 +37,11 @@ Panel stiffened_panel();
 /// the error.
 std::string write_panel_job(const std::string& dir, const std::string& job_name, const Panel& panel);
 
+struct ScanSpec;
+/// The scene's truth in the form of a localisation result (welds_in_base takes it): the
+/// true placement, every part at its true variation (none: at its CAD place), status ok.
+Result true_result(const job::Job& job, const Transform& base_T_cad, const std::map<std::string, Transform>& variations);
+
 struct ScanSpec {
   Transform base_T_cad = Transform::Identity();   // the workpiece's true placement
   std::map<std::string, Transform> variations;    // true T_AV per part (CAD frame)

@@ -23,6 +23,7 @@
 // (the daemon's job runner will). Not a real-time path.
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/core/job_motion.hpp"
+#include "seamtrack/runtime/job_runner.hpp"
 #include "seamtrack/runtime/sim_run.hpp"
 #include "seamtrack/sim/scenario.hpp"
 
@@ -32,23 +33,10 @@
 
 namespace seamtrack::runtime {
 
-/// One weld: the truth the simulator builds and the plan the controller has (base frame).
-struct SimJobWeld {
-  std::string name;
-  sim::WorkpieceSpec truth;          // joint and the TRUE seam (base frame)
-  Vec3 planned_start_mm = Vec3::Zero();   // x0 from the localisation
-  Vec3 scan_direction = Vec3::UnitX();    // Gamma (any length > 0)
-  Mat3 start_posture = Mat3::Identity();  // B_R_t at the start (eq. 24); X should lie along Gamma
-  /// alpha, beta, d of the weld (the job file's); nullopt: the cell's tracking angles.
-  std::optional<TorchAngles> torch;
-  /// The posture change (MULTI Fig. 9): x_m where the localisation put it (base frame) and
-  /// the angles after it. Tracking switches where its path passes x_m
-  /// (PathBuilderConfig::change_point_mm), blended over posture_blend_mm.
-  struct PostureChange {
-    Vec3 at_mm = Vec3::Zero();
-    TorchAngles after;
-  };
-  std::optional<PostureChange> posture_change;
+/// One weld: the plan the controller has (base frame; JobWeldPlan: planned x0, Gamma, B_R_t,
+/// torch angles, posture change) and the truth the simulator builds.
+struct SimJobWeld : JobWeldPlan {
+  sim::WorkpieceSpec truth;  // joint and the TRUE seam (base frame)
 };
 
 /// The transit flown: the velocity law through the waypoints against a simulated robot.

@@ -166,19 +166,7 @@ int run_locate(const LocateArgs& a) {
 /// each weld's TRUE seam (its part at its true place) as a fillet workpiece, the first as
 /// `workpiece`, the torch starting 40 mm above its start.
 std::string write_job_scenario(const std::string& path, const job::Job& job, const locate::ScanSpec& s) {
-  locate::Result truth;
-  truth.status = locate::Status::ok;
-  truth.base_T_cad = s.base_T_cad;
-  for (const job::Part& p : job.parts) {
-    locate::PartResult pr;
-    pr.name = p.name;
-    pr.reference = p.name == job.reference_part;
-    const auto v = s.variations.find(p.name);
-    pr.variation = v == s.variations.end() ? Transform::Identity() : v->second;
-    pr.base_T_part = s.base_T_cad * pr.variation;
-    pr.ok = true;
-    truth.parts.push_back(pr);
-  }
+  const locate::Result truth = locate::true_result(job, s.base_T_cad, s.variations);
   const std::vector<locate::WeldInBase> welds = locate::welds_in_base(job, truth);
   std::ofstream f(path);
   if (!f) return "cannot write " + path;

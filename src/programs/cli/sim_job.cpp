@@ -12,6 +12,7 @@
 #include "seamtrack/locate/locate.hpp"
 #include "seamtrack/locate/synth.hpp"
 #include "seamtrack/runtime/job_sim.hpp"
+#include "../job_plan.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -105,19 +106,7 @@ int run_sim_job(const SimJobArgs& a) {
   const locate::Result found = loc.locate(cloud, scene.base_T_camera);
 
   // The truth, in the form welds_in_base() takes.
-  locate::Result truth;
-  truth.status = locate::Status::ok;
-  truth.base_T_cad = scene.base_T_cad;
-  for (const job::Part& p : job.parts) {
-    locate::PartResult pr;
-    pr.name = p.name;
-    pr.reference = p.name == job.reference_part;
-    const auto v = scene.variations.find(p.name);
-    pr.variation = v == scene.variations.end() ? Transform::Identity() : v->second;
-    pr.base_T_part = scene.base_T_cad * pr.variation;
-    pr.ok = true;
-    truth.parts.push_back(pr);
-  }
+  const locate::Result truth = locate::true_result(job, scene.base_T_cad, scene.variations);
 
   nlohmann::ordered_json j;
   nlohmann::ordered_json jl_json;
@@ -169,20 +158,11 @@ int run_sim_job(const SimJobArgs& a) {
   for (std::size_t i = 0; i < planned.size() && (a.max_welds <= 0 || static_cast<int>(i) < a.max_welds); ++i) {
     const job::Weld& w = job.welds[i];
     runtime::SimJobWeld sw;
-    sw.name = w.name;
+    static_cast<runtime::JobWeldPlan&>(sw) = programs::plan_weld(w, planned[i]);
     sw.truth.joint = w.joint;
     sw.truth.groove_angle_rad = 90 * kDeg;  // the simulator's fillet: plates square
     sw.truth.seam_points_mm = {real[i].start_mm, real[i].end_mm};
     sw.truth.up = -real[i].start_posture.col(2);  // out of the corner, toward the torch
-    sw.planned_start_mm = planned[i].start_mm;
-    sw.scan_direction = planned[i].scan_direction;
-    sw.start_posture = planned[i].start_posture;
-    sw.torch = TorchAngles{w.travel_angle_rad, w.work_angle_rad, w.pitch_mm};
-    if (w.posture_change && planned[i].posture_change_mm) {
-      const job::PostureChange& pc = *w.posture_change;
-      sw.posture_change = runtime::SimJobWeld::PostureChange{
-          *planned[i].posture_change_mm, TorchAngles{pc.travel_angle_rad, pc.work_angle_rad, pc.pitch_mm}};
-    }
     welds.push_back(sw);
   }
   runtime::SimJobOptions opt;
