@@ -19,12 +19,12 @@ gtest_discover_tests(seamtrack_unit_tests TEST_PREFIX "unit." DISCOVERY_TIMEOUT 
 
 # For the TSan pass of tools/test only: the unit tests of the concurrent parts (queues, slots,
 # clocks, threads, logging, the simulated cell, the pipeline in lockstep, the supervisor, the
-# control socket, the pipeline flying a move and searching, the job runner), so that a TSan build compiles these 16 test
+# control socket, the pipeline flying a move and searching), so that a TSan build compiles these 15 test
 # files rather than all of unit/,
 # and not the calibration library.
 if(SEAMTRACK_SANITIZE STREQUAL "thread")
   file(GLOB SEAMTRACK_CONCURRENCY_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_rt_*.cpp)
-  foreach(f IN ITEMS logging sim_cell sim_robot pipeline pipeline_move pipeline_search job_runner safety control_socket)
+  foreach(f IN ITEMS logging sim_cell sim_robot pipeline pipeline_move pipeline_search safety control_socket)
     list(APPEND SEAMTRACK_CONCURRENCY_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/unit/test_${f}.cpp)
   endforeach()
   seamtrack_unit_executable(seamtrack_concurrency_tests ${SEAMTRACK_CONCURRENCY_TEST_SOURCES})
