@@ -131,22 +131,19 @@ endforeach()
 # ---- programs ----
 add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
-if(TARGET seamtrack_locate)
-  target_link_libraries(seamtrackd PRIVATE seamtrack_locate)
-  target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_HAVE_LOCATE=1)
-else()
-  target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_HAVE_LOCATE=0)
-endif()
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
 target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_recon seamtrack_recon_sim seamtrack_job ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
-if(TARGET seamtrack_locate)
-  target_link_libraries(seamtrack PRIVATE seamtrack_locate)
-  target_compile_definitions(seamtrack PRIVATE SEAMTRACK_HAVE_LOCATE=1)
-else()
-  target_compile_definitions(seamtrack PRIVATE SEAMTRACK_HAVE_LOCATE=0)
-endif()
+# Both programs localise workpieces when Open3D is there (seamtrackd --job, seamtrack locate).
+foreach(prog seamtrackd seamtrack)
+  if(TARGET seamtrack_locate)
+    target_link_libraries(${prog} PRIVATE seamtrack_locate)
+    target_compile_definitions(${prog} PRIVATE SEAMTRACK_HAVE_LOCATE=1)
+  else()
+    target_compile_definitions(${prog} PRIVATE SEAMTRACK_HAVE_LOCATE=0)
+  endif()
+endforeach()
 
 # ---- install (cmake --install; the .deb below packs the same tree) ----
 # Only the two programs are installed: the libraries are static, the tests and benchmarks

@@ -269,6 +269,7 @@ class Daemon {
     last_fault_.clear();
     last_fault_detail_.clear();
     ended_state_.clear();
+    ended_job_.reset();
     if (opt_.job) {
       spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", opt_.job->name,
                    opt_.job->welds.size(), config::to_string(cell_.camera.backend),
@@ -284,20 +285,16 @@ class Daemon {
     return true;
   }
 
-  /// A multi-weld job: one line per phase begun or ended since the last call.
+  /// A multi-weld job: one line per phase begun or ended since the last call (every phase
+  /// but the current one has ended; the current one ends when it is closed by stop()).
   void log_phases() {
     Job& j = *job_;
     const auto& ph = j.runner->phases();
-    for (std::size_t k = 0; k < ph.size(); ++k) {
-      const JobPhaseReport& r = ph[k];
-      const JobWeldPlan& w = j.runner->weld(r.weld);
-      if (k + 1 < ph.size() || (r.ended_s >= 0 && k >= j.last_phase)) {
-        if (k < j.last_phase) continue;
-        spdlog::info("job: weld {}/{} {}: {} {} after {:.1f} s ({} frames, {} valid)", r.weld + 1,
-                     j.runner->weld_count(), w.name, to_string(r.step), r.state, r.ended_s - r.started_s,
-                     r.metrics.frames, r.metrics.frames_valid);
-        j.last_phase = k + 1;
-      }
+    for (; j.last_phase < ph.size() && ph[j.last_phase].ended_s >= 0; ++j.last_phase) {
+      const JobPhaseReport& r = ph[j.last_phase];
+      spdlog::info("job: weld {}/{} {}: {} {} after {:.1f} s ({} frames, {} valid)", r.weld + 1,
+                   j.runner->weld_count(), j.runner->weld(r.weld).name, to_string(r.step), to_string(r.state),
+                   r.ended_s - r.started_s, r.metrics.frames, r.metrics.frames_valid);
     }
     if (!ph.empty() && ph.back().ended_s < 0 && j.logged_start != ph.size()) {
       const JobPhaseReport& r = ph.back();
@@ -345,12 +342,11 @@ class Daemon {
     if (job_->runner) {
       job_->runner->stop();
       log_phases();
-      std::size_t welded = 0;
-      for (const JobPhaseReport& r : job_->runner->phases())
-        if (r.step == JobStep::track && r.state == "FINISHED") ++welded;
+      const JobRunner& r = *job_->runner;
+      ended_job_ = JobProgress{r.weld_index() + 1, r.weld(r.weld_index()).name, to_string(r.step()), r.welds_finished()};
       spdlog::info("job '{}' {} after {:.1f} s: {} of {} welds finished", opt_.job->name,
-                   before == PipelineState::finished ? "FINISHED" : to_string(before), t, welded,
-                   job_->runner->weld_count());
+                   before == PipelineState::finished ? "FINISHED" : to_string(before), t, r.welds_finished(),
+                   r.weld_count());
     }
     ended_state_ = before == PipelineState::finished ? "FINISHED" : "IDLE";
     job_.reset();
@@ -550,15 +546,16 @@ class Daemon {
       nlohmann::ordered_json jj;
       jj["name"] = opt_.job->name;
       jj["welds"] = opt_.job->welds.size();
+      // The running job's progress; after it, where the last one ended (until the next start).
       const JobRunner* r = job_ ? job_->runner.get() : nullptr;
-      jj["weld"] = r != nullptr ? nlohmann::ordered_json(r->weld_index() + 1) : nlohmann::ordered_json(nullptr);
-      jj["weld_name"] = r != nullptr ? nlohmann::ordered_json(r->weld(r->weld_index()).name) : nlohmann::ordered_json(nullptr);
-      jj["step"] = r != nullptr ? nlohmann::ordered_json(to_string(r->step())) : nlohmann::ordered_json(nullptr);
-      std::size_t welded = 0;
-      if (r != nullptr)
-        for (const JobPhaseReport& ph : r->phases())
-          if (ph.step == JobStep::track && ph.state == "FINISHED") ++welded;
-      jj["welds_finished"] = welded;
+      const std::optional<JobProgress> at =
+          r != nullptr ? JobProgress{r->weld_index() + 1, r->weld(r->weld_index()).name, to_string(r->step()),
+                                     r->welds_finished()}
+                       : ended_job_;
+      jj["weld"] = at ? nlohmann::ordered_json(at->weld) : nlohmann::ordered_json(nullptr);
+      jj["weld_name"] = at ? nlohmann::ordered_json(at->weld_name) : nlohmann::ordered_json(nullptr);
+      jj["step"] = at ? nlohmann::ordered_json(at->step) : nlohmann::ordered_json(nullptr);
+      jj["welds_finished"] = at ? at->welds_finished : 0;
       j["job"] = jj;
     } else {
       j["job"] = nullptr;
@@ -648,6 +645,14 @@ class Daemon {
   double t0_ = 0, job_start_ = 0;
   std::unique_ptr<Job> job_;
   std::string ended_state_;  // after a job: FINISHED or IDLE
+  /// Where a multi-weld job is (ctl status): its weld (from 1), the weld's name, the step, the
+  /// welds finished so far. Kept after the job ends, until the next start.
+  struct JobProgress {
+    std::size_t weld = 0;
+    std::string weld_name, step;
+    std::size_t welds_finished = 0;
+  };
+  std::optional<JobProgress> ended_job_;
   std::string last_fault_, last_fault_detail_;
   Request pending_ = Request::none;
   std::optional<std::string> answer_;

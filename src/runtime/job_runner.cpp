@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 namespace seamtrack::runtime {
@@ -100,8 +101,9 @@ bool JobRunner::start_phase(std::size_t i, JobStep step) {
       const double now = clock_.now_s();
       if (waiting_since_s_ < 0) waiting_since_s_ = now;
       if (now - waiting_since_s_ < cfg_.robot_state_timeout_s) return true;  // again next turn
-      error_ = welds_[i].name + ": no robot state within " + std::to_string(cfg_.robot_state_timeout_s) +
-               " s to fly the move from";
+      char within[32];
+      std::snprintf(within, sizeof within, "%.1f", cfg_.robot_state_timeout_s);
+      error_ = welds_[i].name + ": no robot state within " + within + " s to fly the move from";
       return false;
     }
     waiting_since_s_ = -1;
@@ -121,7 +123,7 @@ bool JobRunner::start_phase(std::size_t i, JobStep step) {
   JobPhaseReport r;
   r.weld = i;
   r.step = step;
-  r.state = to_string(pipeline_->state());
+  r.state = pipeline_->state();
   r.started_s = clock_.now_s();
   phases_.push_back(r);
   return true;
@@ -132,7 +134,7 @@ void JobRunner::close_phase() {
   pipeline_->stop();
   JobPhaseReport& r = phases_.back();
   const PipelineState s = pipeline_->state();
-  r.state = to_string(s);
+  r.state = s;
   r.ended_s = clock_.now_s();
   r.metrics = pipeline_->metrics();
   if (s == PipelineState::fault) {
@@ -170,8 +172,7 @@ JobRunner::Status JobRunner::poll() {
   Pipeline& p = *pipeline_;
   const PipelineState s = p.state();
   JobPhaseReport& r = phases_.back();
-  r.state = to_string(s);
-  if (step_ == JobStep::track) r.max_deviation_mm = std::max(r.max_deviation_mm, p.safety().deviation_mm);
+  r.state = s;
   if (s == PipelineState::fault) {
     if (p.fault_latched() || p.fault() != PipelineFault::none) {
       const FaultInfo fi = p.fault_info();
@@ -200,6 +201,12 @@ JobRunner::Status JobRunner::poll() {
   step_ = step;
   if (!start_phase(next_weld, step)) status_ = Status::failed;
   return status_;
+}
+
+std::size_t JobRunner::welds_finished() const {
+  return static_cast<std::size_t>(std::count_if(phases_.begin(), phases_.end(), [](const JobPhaseReport& r) {
+    return r.step == JobStep::track && r.state == PipelineState::finished;
+  }));
 }
 
 void JobRunner::stop() {

@@ -116,8 +116,12 @@ struct Observed {
   double wall_s = 0;
 };
 
-/// Polls the runner every 20 ms of simulated time until it is done (bounded in wall time).
-Observed run(Cell& c, JobRunner& runner, const std::vector<std::vector<Vec3>>& truth_targets) {
+/// Polls the runner every 20 ms of simulated time until it is done (bounded in wall time),
+/// the true tool against the true targets of truth[weld] (the cell's welds).
+Observed run(Cell& c, JobRunner& runner, const std::vector<sim::WorkpieceSpec>& truth) {
+  std::vector<std::vector<Vec3>> truth_targets;
+  const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
+  for (const auto& t : truth) truth_targets.push_back(targets(t, torch));
   Observed o;
   o.max_error_mm.assign(runner.weld_count(), 0);
   o.max_error_at_mm.assign(runner.weld_count(), 0);
@@ -187,24 +191,26 @@ JobRunnerConfig runner_config() {
   return rc;
 }
 
+/// The runner of plans() on the cell's simulated backends, its phases started in lockstep.
+JobRunner runner_on(Cell& c) {
+  return JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
+                   lockstep_starter(c.clock));
+}
+
 }  // namespace
 
 TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
   Cell c;
   make_cell(c, kTruth);
   ASSERT_TRUE(c.sim);
-  JobRunner runner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
-                   lockstep_starter(c.clock));
-  std::vector<std::vector<Vec3>> tt;
-  const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
-  for (const auto& t : kTruth) tt.push_back(targets(t, torch));
-  const Observed o = run(c, runner, tt);
+  JobRunner runner = runner_on(c);
+  const Observed o = run(c, runner, kTruth);
   std::printf("[ job runner ] %s after %.1f s simulated, %.1f s wall; arc %.3f s in moves\n",
               runner.status() == JobRunner::Status::finished ? "finished" : "NOT finished", c.clock.now_s(), o.wall_s,
               o.arc_in_moves_s);
   for (const JobPhaseReport& r : runner.phases()) {
     std::printf("[ job runner ]   %s %s: %s%s%s, %.1f -> %.1f s, %llu frames (%llu valid), %llu commands\n",
-                runner.weld(r.weld).name.c_str(), to_string(r.step), r.state.c_str(), r.fault.empty() ? "" : " ",
+                runner.weld(r.weld).name.c_str(), to_string(r.step), to_string(r.state), r.fault.empty() ? "" : " ",
                 r.fault_detail.c_str(), r.started_s, r.ended_s, static_cast<unsigned long long>(r.metrics.frames),
                 static_cast<unsigned long long>(r.metrics.frames_valid),
                 static_cast<unsigned long long>(r.metrics.commands));
@@ -214,13 +220,14 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
                 "start; %.3f mm past an end; arc %.1f s\n",
                 i + 1, o.max_error_mm[i], o.max_error_at_mm[i], o.overshoot_mm[i], o.arc_s[i]);
   EXPECT_EQ(runner.status(), JobRunner::Status::finished) << runner.error();
+  EXPECT_EQ(runner.welds_finished(), 3u);
   ASSERT_EQ(runner.phases().size(), 12u);  // move, search, to_start, track per weld
   const JobStep order[] = {JobStep::move, JobStep::search, JobStep::to_start, JobStep::track};
   for (std::size_t k = 0; k < runner.phases().size(); ++k) {
     const JobPhaseReport& r = runner.phases()[k];
     EXPECT_EQ(r.weld, k / 4);
     EXPECT_EQ(r.step, order[k % 4]);
-    EXPECT_EQ(r.state, "FINISHED") << runner.weld(r.weld).name << " " << to_string(r.step) << ": " << r.fault_detail;
+    EXPECT_EQ(r.state, PipelineState::finished) << runner.weld(r.weld).name << " " << to_string(r.step) << ": " << r.fault_detail;
     EXPECT_GT(r.metrics.frames, 10u);  // the camera ran, watched, in every phase
   }
   EXPECT_EQ(o.arc_in_moves_s, 0.0) << "the arc burned in a move or a search";
@@ -250,19 +257,16 @@ TEST(JobRunner, AFaultInAWeldEndsTheJobLatchedWithTheArcOff) {
   stop.at_s = 50;
   make_cell(c, kTruth, {stop});
   ASSERT_TRUE(c.sim);
-  JobRunner runner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), plans(), runner_config(),
-                   lockstep_starter(c.clock));
-  std::vector<std::vector<Vec3>> tt;
-  const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
-  for (const auto& t : kTruth) tt.push_back(targets(t, torch));
-  (void)run(c, runner, tt);
+  JobRunner runner = runner_on(c);
+  (void)run(c, runner, kTruth);
   ASSERT_EQ(runner.status(), JobRunner::Status::failed) << runner.error();
   const JobPhaseReport& last = runner.phases().back();
   std::printf("[ job runner ] camera lost at 50 s: %s %s %s (%s) at %.2f s\n", runner.weld(last.weld).name.c_str(),
-              to_string(last.step), last.state.c_str(), last.fault_detail.c_str(), c.clock.now_s());
+              to_string(last.step), to_string(last.state), last.fault_detail.c_str(), c.clock.now_s());
   EXPECT_EQ(last.weld, 1u);
   EXPECT_EQ(last.step, JobStep::track);
-  EXPECT_EQ(last.state, "FAULT");
+  EXPECT_EQ(last.state, PipelineState::fault);
+  EXPECT_EQ(runner.welds_finished(), 1u);  // weld 1 only
   EXPECT_NE(last.fault_detail.find("Flag_cam"), std::string::npos) << last.fault_detail;
   ASSERT_NE(runner.pipeline(), nullptr);
   EXPECT_TRUE(runner.pipeline()->fault_latched());
@@ -282,4 +286,47 @@ TEST(JobRunner, ABadPlanIsRefusedAtStartUp) {
                std::invalid_argument);
   EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), {}, runner_config()),
                std::invalid_argument);
+}
+
+namespace {
+
+/// A robot that connects but never reports where it is (a controller that does not stream).
+class SilentRobot final : public hal::Robot {
+ public:
+  hal::StartupStatus connect() override { return hal::StartupStatus::success(); }
+  bool latest_state(hal::RobotState&) const noexcept override { return false; }
+  hal::CommandStatus send_twist(const hal::Twist&, double) noexcept override {
+    ++commands;
+    return hal::CommandStatus::ok;
+  }
+  hal::CommandStatus stop(double) noexcept override { return hal::CommandStatus::ok; }
+  hal::RobotLink link() const noexcept override { return hal::RobotLink::connected; }
+  int commands = 0;
+};
+
+}  // namespace
+
+TEST(JobRunner, NoRobotStateToFlyFromFailsTheJobWithNothingMoved) {
+  // The first move cannot be planned without the robot's pose: the job fails after
+  // robot_state_timeout_s (the daemon's FAULT job_failed), no phase begun, the arc off.
+  Cell c;
+  make_cell(c, kTruth);
+  ASSERT_TRUE(c.sim);
+  SilentRobot silent;
+  JobRunner runner(c.cell, c.clock, c.sim->camera(), silent, c.sim->welder(), plans(), runner_config(),
+                   lockstep_starter(c.clock));
+  const double t0 = c.clock.now_s();
+  (void)run(c, runner, kTruth);
+  std::printf("[ job runner ] no robot state: %s after %.2f s: %s\n",
+              runner.status() == JobRunner::Status::failed ? "failed" : "NOT failed", c.clock.now_s() - t0,
+              runner.error().c_str());
+  EXPECT_EQ(runner.status(), JobRunner::Status::failed);
+  EXPECT_NE(runner.error().find("weld 1: no robot state within 1.0 s"), std::string::npos) << runner.error();
+  EXPECT_NEAR(c.clock.now_s() - t0, 1.0, 0.05);
+  EXPECT_TRUE(runner.phases().empty());
+  EXPECT_EQ(runner.pipeline(), nullptr);
+  EXPECT_EQ(runner.welds_finished(), 0u);
+  EXPECT_EQ(silent.commands, 0);
+  EXPECT_EQ(runner.poll(), JobRunner::Status::failed);  // stays failed
+  EXPECT_EQ(c.sim->welder().state(c.clock.now_s()).arc, hal::ArcState::off);
 }

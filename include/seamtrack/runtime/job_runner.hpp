@@ -79,12 +79,11 @@ const char* to_string(JobStep s);  // "move", "search", "to_start", "track"
 struct JobPhaseReport {
   std::size_t weld = 0;
   JobStep step = JobStep::move;
-  std::string state;                // the pipeline's state name at its end: FINISHED, FAULT
+  PipelineState state = PipelineState::idle;  // the pipeline's state at its end: FINISHED, FAULT
   std::string fault;                // FaultInfo::name() when it faulted
   std::string fault_detail;
   double started_s = 0, ended_s = -1;  // clock time
   PipelineMetrics metrics;
-  double max_deviation_mm = 0;      // tracking: the supervisor's deviation of the tool from the path
   std::optional<Vec3> found_start_mm;  // search: the start it found (base frame)
 };
 
@@ -117,6 +116,8 @@ class JobRunner {
   /// The start the search found for weld i (nullopt: not searched yet, or no search).
   std::optional<Vec3> found_start(std::size_t i) const { return found_.at(i); }
   JobStep step() const { return step_; }
+  /// The welds whose track phase FINISHED (the arc went off at their end).
+  std::size_t welds_finished() const;
   /// Every phase begun so far, the current one last (its state as of the last poll).
   const std::vector<JobPhaseReport>& phases() const { return phases_; }
   /// Why the job failed when it was not a pipeline's fault (a phase could not be built).
