@@ -12,6 +12,7 @@ inline runtime::JobWeldPlan plan_weld(const job::Weld& w, const locate::WeldInBa
   p.name = w.name;
   p.joint = w.joint;
   p.planned_start_mm = placed.start_mm;
+  p.planned_end_mm = placed.end_mm;
   p.scan_direction = placed.scan_direction;
   p.start_posture = placed.start_posture;
   p.torch = TorchAngles{w.travel_angle_rad, w.work_angle_rad, w.pitch_mm};

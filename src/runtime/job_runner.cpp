@@ -27,6 +27,16 @@ double standoff_mm(const config::CellConfig& cell, const JobWeldPlan& w) {
 
 }  // namespace
 
+void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, const Vec3& start, double blend_mm) {
+  if (w.torch) pc.path.torch = *w.torch;
+  if (w.posture_change) {
+    pc.path.change_point_mm = w.posture_change->at_mm;  // where the path passes x_m
+    pc.path.torch_after = w.posture_change->after;
+    pc.path.change_blend_mm = blend_mm;
+  }
+  if (w.planned_end_mm) pc.weld_end = PipelineConfig::WeldEnd{*w.planned_end_mm, (*w.planned_end_mm - start).normalized()};
+}
+
 JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
                      hal::Welder& welder, std::vector<JobWeldPlan> welds, JobRunnerConfig config, Starter starter)
     : cell_(cell),
@@ -45,6 +55,8 @@ JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Cam
       throw std::invalid_argument(name + ": the scan direction is zero or not finite");
     if (!w.planned_start_mm.allFinite() || !w.start_posture.allFinite())
       throw std::invalid_argument(name + ": the planned start or the start posture is not finite");
+    if (w.planned_end_mm && !(w.planned_end_mm->allFinite() && (*w.planned_end_mm - w.planned_start_mm).norm() > 1.0))
+      throw std::invalid_argument(name + ": the planned end x1 is not finite or within 1 mm of the start x0");
   }
   if (!laser_look_ahead_mm(cell_).has_value())
     throw std::invalid_argument("the laser plane does not cut the tool's X axis: no scan pose to put the laser on x0");
@@ -82,11 +94,7 @@ PipelineConfig JobRunner::phase_config(std::size_t i, JobStep step, const Transf
     pc.move_waypoints = {scan_pose(cell_, w.start_posture, found_.at(i).value_or(w.planned_start_mm), pitch)};
     pc.move.speed_mm_s = std::min(cfg_.move_speed_mm_s, pc.law.max_speed_mm_s);
   } else {
-    if (w.posture_change) {
-      pc.path.change_point_mm = w.posture_change->at_mm;  // where the path passes x_m
-      pc.path.torch_after = w.posture_change->after;
-      pc.path.change_blend_mm = cfg_.posture_blend_mm;
-    }
+    apply_weld_tracking(pc, w, found_.at(i).value_or(w.planned_start_mm), cfg_.posture_blend_mm);
   }
   if (cfg_.tweak) cfg_.tweak(pc);
   return pc;

@@ -405,12 +405,7 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     PathBuilderConfig used_path;
     run.tweak = [&, user = opt.run.tweak](PipelineConfig& pc) {
       if (user) user(pc);
-      if (weld.torch) pc.path.torch = *weld.torch;
-      if (weld.posture_change) {
-        pc.path.change_point_mm = weld.posture_change->at_mm;  // where the path passes x_m
-        pc.path.torch_after = weld.posture_change->after;
-        pc.path.change_blend_mm = opt.posture_blend_mm;
-      }
+      apply_weld_tracking(pc, weld, found.start_mm, opt.posture_blend_mm);  // as the daemon's job runner
       used_path = pc.path;
     };
     if (!run_sim(cell, sc, run, wr.tracking, error)) {

@@ -176,7 +176,14 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
       end_invalid_frames_(cfg.end_invalid_frames),
       end_gap_mm_(cfg.end_gap_mm),
       end_stripe_ratio_(cfg.end_stripe_ratio),
-      shortening_ratio_(cfg.shortening_stripe_ratio) {}
+      shortening_ratio_(cfg.shortening_stripe_ratio) {
+  if (cfg.weld_end && !search_ && cfg.move_waypoints.empty()) {
+    const PipelineConfig::WeldEnd& e = *cfg.weld_end;
+    if (!e.at_mm.allFinite() || !e.direction.allFinite() || !(e.direction.norm() > 1e-9))
+      throw std::invalid_argument("weld_end: the end point or its direction is zero or not finite");
+    weld_end_ = PipelineConfig::WeldEnd{e.at_mm, e.direction.normalized()};
+  }
+}
 
 int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
   int n = 0;
@@ -209,7 +216,27 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     msg.proc_ns = proc_ns + (steady_ns() - t0);
     return out.try_push(msg) ? 1 : 0;
   }
+  if (m.valid && weld_end_) {
+    // Past the weld's end (x1): the path ends on the crossing, between the last seam point
+    // and this one.
+    const double past = (m.point.p_mm - weld_end_->at_mm).dot(weld_end_->direction);
+    if (past >= 0) {
+      if (have_valid_) {
+        const double before = (last_point_.p_mm - weld_end_->at_mm).dot(weld_end_->direction);
+        if (before < 0) {
+          const double u = -before / (past - before);
+          SeamPoint x = m.point;
+          x.t_s = last_point_.t_s + u * (m.point.t_s - last_point_.t_s);
+          x.p_mm = last_point_.p_mm + u * (m.point.p_mm - last_point_.p_mm);
+          x.camera_mm = last_point_.camera_mm + u * (m.point.camera_mm - last_point_.camera_mm);
+          pauta_.push(x);
+        }
+      }
+      return finish(out, proc_ns + (steady_ns() - t0));
+    }
+  }
   if (m.valid) {
+    last_point_ = m.point;
     invalid_all_ = 0;
     // The usual stripe length: the longest recent one (slowly forgetting), so that a stripe
     // that shortens toward the plates' end is measured against the full one.

@@ -31,13 +31,17 @@ sim::WorkpieceSpec fillet(std::vector<Vec3> pts) { return test::fillet_spec(std:
 using test::workpiece_of;
 
 /// The weld as the localisation placed it: the true start off by `err`, the posture turned
-/// by turn_deg about the base Z.
-JobWeldPlan planned(const std::string& name, const sim::WorkpieceSpec& truth, const Vec3& err, double turn_deg) {
-  const Transform start = workpiece_of(truth).tool_pose_on_seam(0);
+/// by turn_deg about the base Z; its end x1 (off by err too) end_s_mm along the true seam
+/// (< 0: none, the plates' end ends it).
+JobWeldPlan planned(const std::string& name, const sim::WorkpieceSpec& truth, const Vec3& err, double turn_deg,
+                    double end_s_mm = -1) {
+  const sim::Workpiece wp = workpiece_of(truth);
+  const Transform start = wp.tool_pose_on_seam(0);
   JobWeldPlan w;
   w.name = name;
   w.joint = truth.joint;
   w.planned_start_mm = start.translation() + err;
+  if (end_s_mm >= 0) w.planned_end_mm = wp.curve().point(end_s_mm) + err;
   w.start_posture = rot_z(turn_deg * kDeg) * start.linear();
   w.scan_direction = w.start_posture.col(0);
   return w;
@@ -112,6 +116,7 @@ struct Observed {
   std::vector<double> max_error_at_mm;  // ... how far along the weld (from its start)
   std::vector<double> overshoot_mm;     // per weld: the tool past either end of the targets
   std::vector<double> arc_s;         // per weld: time the welder reported the arc on
+  std::vector<Vec3> end_tool_mm;     // per weld: the true tool where its track phase left it
   double arc_in_moves_s = 0;
   double wall_s = 0;
 };
@@ -127,6 +132,7 @@ Observed run(Cell& c, JobRunner& runner, const std::vector<sim::WorkpieceSpec>& 
   o.max_error_at_mm.assign(runner.weld_count(), 0);
   o.overshoot_mm.assign(runner.weld_count(), 0);
   o.arc_s.assign(runner.weld_count(), 0);
+  o.end_tool_mm.assign(runner.weld_count(), Vec3::Zero());
   const auto t0 = std::chrono::steady_clock::now();
   double last_t = c.clock.now_s();
   while (runner.poll() == JobRunner::Status::running) {
@@ -151,6 +157,7 @@ Observed run(Cell& c, JobRunner& runner, const std::vector<sim::WorkpieceSpec>& 
       if (arc) o.arc_in_moves_s += t - last_t;
     } else {
       if (arc) o.arc_s[w] += t - last_t;
+      o.end_tool_mm[w] = c.sim->robot().true_pose_now().translation();
       const PipelineState s = p.state();
       if (s == PipelineState::tracking || s == PipelineState::finishing) {
         const Vec3 tool = c.sim->robot().true_pose_now().translation();
@@ -176,12 +183,16 @@ const std::vector<sim::WorkpieceSpec> kTruth = {
     fillet({Vec3(560, -40, 200), Vec3(470, -90, 200)}),
 };
 
+constexpr double kWeld1End = 100;  // mm along weld 1's 120 mm seam
+
 /// The localisation's error (docs/localisation.md: within 0.5 mm and 0.2 deg).
 std::vector<JobWeldPlan> plans() {
-  return {planned("weld 1", kTruth[0], Vec3(0.3, -0.2, 0.1), 0.1),
+  // Weld 1 ends at x1, 20 mm short of the plates' end (kWeld1End); weld 3's x1 is where the
+  // plates end (as a job's usually is), weld 2 has none.
+  return {planned("weld 1", kTruth[0], Vec3(0.3, -0.2, 0.1), 0.1, kWeld1End),
           // 2.5 mm short along the seam: the search finds the start the localisation missed.
           planned("weld 2", kTruth[1], Vec3(-2.5, 0.3, -0.1), -0.15),
-          planned("weld 3", kTruth[2], Vec3(0.2, 0.25, 0), 0.1)};
+          planned("weld 3", kTruth[2], Vec3(0.2, 0.25, 0), 0.1, workpiece_of(kTruth[2]).curve().length())};
 }
 
 JobRunnerConfig runner_config() {
@@ -239,6 +250,19 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
     std::printf("[ job runner ]   weld %zu: start planned %.3f mm off, found %.3f mm off\n", i + 1, planned_off, off);
     EXPECT_LT(off, 0.2) << "weld " << i + 1;
   }
+  {
+    // Weld 1 stops at its x1 (where the controller was told, the localisation's error with
+    // it), not at the plates' end 20 mm on: the tool against the tracking target there.
+    const sim::Workpiece wp = workpiece_of(kTruth[0]);
+    const TorchAngles torch = PipelineConfig::from_cell(c.cell).path.torch;
+    const Vec3 dir = (wp.curve().point(kWeld1End) - wp.curve().point(0)).normalized();
+    const Vec3 x1_target = tracking_target(wp.tool_pose_on_seam(kWeld1End), torch).translation() +
+                           (*runner.weld(0).planned_end_mm - wp.curve().point(kWeld1End));
+    const double along = (o.end_tool_mm[0] - x1_target).dot(dir);
+    std::printf("[ job runner ]   weld 1: stopped %.3f mm from its x1 along the seam (%.1f mm short of the plates' "
+                "end)\n", along, wp.curve().length() - kWeld1End);
+    EXPECT_LT(std::abs(along), 1.0);
+  }
   for (std::size_t i = 0; i < kTruth.size(); ++i) {
     EXPECT_GT(o.arc_s[i], 5.0) << "weld " << i + 1;  // 100-120 mm at 8 mm/s, arc on
     EXPECT_LT(o.max_error_mm[i], 0.3) << "weld " << i + 1;
@@ -251,7 +275,7 @@ TEST(JobRunner, AFaultInAWeldEndsTheJobLatchedWithTheArcOff) {
   // The camera goes while weld 2 is tracked: Flag_cam latches in that phase, the arc goes
   // off, and no further phase starts.
   Cell c;
-  // Weld 1 takes ~32 s with its move and search; weld 2's track runs from ~43 s to ~61 s.
+  // Weld 1 takes ~25 s with its move and search; weld 2's track runs from ~33 s to ~52 s.
   sim::Fault stop;
   stop.type = sim::FaultType::camera_disconnect;
   stop.at_s = 50;
@@ -285,6 +309,10 @@ TEST(JobRunner, ABadPlanIsRefusedAtStartUp) {
   EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), bad, runner_config()),
                std::invalid_argument);
   EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), {}, runner_config()),
+               std::invalid_argument);
+  bad = plans();
+  bad[0].planned_end_mm = bad[0].planned_start_mm + Vec3(0.5, 0, 0);  // x1 on x0
+  EXPECT_THROW(JobRunner(c.cell, c.clock, c.sim->camera(), c.sim->robot(), c.sim->welder(), bad, runner_config()),
                std::invalid_argument);
 }
 

@@ -8,9 +8,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace seamtrack {
 namespace {
@@ -203,6 +206,77 @@ TEST(PipelineRepeatability, TheSameScenarioGivesTheSameRun) {
   EXPECT_EQ(a.tracking_error_mm.mean, b.tracking_error_mm.mean);
   EXPECT_EQ(a.tracking_error_mm.max, b.tracking_error_mm.max);
   EXPECT_EQ(a.sim_time_s, b.sim_time_s);
+}
+
+// ---- the planner stage on its own ----
+
+/// A straight seam along X measured every 0.3 mm (a fillet's two sides known), to x = 60.
+std::vector<runtime::SeamMsg> straight_seam() {
+  std::vector<runtime::SeamMsg> out;
+  for (int k = 0; k <= 200; ++k) {
+    runtime::SeamMsg m;
+    m.sequence = static_cast<std::uint64_t>(k);
+    m.t_s = 0.03 * k;
+    m.valid = m.has_pose = m.extracted = true;
+    m.stripe_length_px = 800;
+    m.point.t_s = m.t_s;
+    m.point.p_mm = Vec3(0.3 * k, 0, 0);
+    m.point.side_l = Vec3(0, 1, 1);
+    m.point.side_r = Vec3(0, -1, 1);
+    m.camera_mm = m.point.p_mm + Vec3(-30, 0, 120);
+    m.point.camera_mm = m.camera_mm;
+    m.point.has_camera = true;
+    out.push_back(m);
+  }
+  return out;
+}
+
+TEST(PipelinePlannerStage, TheWeldEndsOnItsEndPointNotAtThePlatesEnd) {
+  // x1 at x = 40.05 mm, between two measured points: the crossing is the last seam point the
+  // path builder gets, so the path's last point is at most its down-sampling distance
+  // (d_thres, MULTI eq. 11) short of it; the end marker follows, and nothing measured past
+  // x1 reaches the motion stage.
+  runtime::PipelineConfig cfg = runtime::PipelineConfig::from_cell(test::sim_cell());
+  cfg.joint = extract::Joint::fillet;
+  cfg.weld_end = runtime::PipelineConfig::WeldEnd{Vec3(40.05, 3, -2), Vec3(2, 0, 0)};
+  runtime::PlannerStage planner(cfg);
+  runtime::SpscQueue<runtime::PathMsg> q(1024);
+  int ends = 0;
+  double last_x = -1, max_x = -1;
+  for (const runtime::SeamMsg& m : straight_seam()) {
+    planner.process(m, q, 0);
+    runtime::PathMsg msg;
+    while (q.try_pop(msg)) {
+      if (msg.kind == runtime::PathMsg::kEnd) {
+        ++ends;
+      } else if (msg.kind == runtime::PathMsg::kPoint) {
+        EXPECT_EQ(ends, 0) << "a point after the end marker";
+        last_x = msg.point.path.translation().x();
+        max_x = std::max(max_x, last_x);
+      }
+    }
+  }
+  std::printf("[ planner ] weld end at x = 40.05 mm: the path's last point at x = %.3f mm\n", last_x);
+  EXPECT_TRUE(planner.ended());
+  EXPECT_EQ(ends, 1);
+  EXPECT_LE(last_x, 40.05 + 1e-6);
+  EXPECT_GE(last_x, 40.05 - cfg.path.downsample_mm);
+  EXPECT_EQ(max_x, last_x);
+  // Without it the path runs on over every measured point.
+  cfg.weld_end.reset();
+  runtime::PlannerStage open(cfg);
+  max_x = -1;
+  for (const runtime::SeamMsg& m : straight_seam()) {
+    open.process(m, q, 0);
+    runtime::PathMsg msg;
+    while (q.try_pop(msg))
+      if (msg.kind == runtime::PathMsg::kPoint) max_x = std::max(max_x, msg.point.path.translation().x());
+  }
+  EXPECT_FALSE(open.ended());
+  EXPECT_GT(max_x, 45);  // (the builder holds its fit window back)
+  // A weld end without a direction is refused at start-up.
+  cfg.weld_end = runtime::PipelineConfig::WeldEnd{Vec3(40, 0, 0), Vec3::Zero()};
+  EXPECT_THROW(runtime::PlannerStage{cfg}, std::invalid_argument);
 }
 
 // ---- the motion stage on its own ----

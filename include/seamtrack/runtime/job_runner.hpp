@@ -44,6 +44,10 @@ struct JobWeldPlan {
   std::string name;
   config::JointType joint = config::JointType::fillet;
   Vec3 planned_start_mm = Vec3::Zero();   // x0 from the localisation
+  /// x1 from the localisation: tracking ends where the seam crosses it (normal to x1 - x0;
+  /// PipelineConfig::weld_end), or at the plates' end if that comes first. Nullopt: the
+  /// plates' end.
+  std::optional<Vec3> planned_end_mm;
   Vec3 scan_direction = Vec3::UnitX();    // Gamma (any length > 0)
   Mat3 start_posture = Mat3::Identity();  // B_R_t at the start (eq. 24); X should lie along Gamma
   /// alpha, beta, d of the weld (the job file's); nullopt: the cell's tracking angles.
@@ -72,6 +76,11 @@ struct JobRunnerConfig {
   std::function<void(PipelineConfig&)> tweak;
 };
 
+/// A weld's own tracking settings on a phase's configuration: its torch angles (alpha, beta,
+/// d), its posture change at x_m (blended over blend_mm) and its end x1 (the plane normal to
+/// x1 - start). `start`: where the weld starts (the found start, else the planned x0).
+void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, const Vec3& start, double blend_mm);
+
 enum class JobStep : std::uint8_t { move, search, to_start, track };
 const char* to_string(JobStep s);  // "move", "search", "to_start", "track"
 
@@ -93,8 +102,9 @@ class JobRunner {
   /// lockstep test reserves its gate around it.
   using Starter = std::function<void(Pipeline&)>;
 
-  /// Throws std::invalid_argument on an empty job or a weld whose scan direction is zero or
-  /// not finite (start-up). The backends must be open and started (the camera) and
+  /// Throws std::invalid_argument on an empty job, a weld whose scan direction is zero or
+  /// not finite, or whose planned end is within 1 mm of its start (start-up). The backends
+  /// must be open and started (the camera) and
   /// connected (robot, welder); they must outlive the runner.
   JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
             hal::Welder& welder, std::vector<JobWeldPlan> welds, JobRunnerConfig config, Starter starter = {});

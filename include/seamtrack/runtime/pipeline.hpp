@@ -138,6 +138,18 @@ struct PipelineConfig {
   /// the camera and the robot as in a move (JobPhase::moving: invalid frames are expected);
   /// the arc never goes on. The move flown uses `move` with speed_mm_s replaced.
   std::optional<SearchPhaseConfig> search;
+  /// Where the weld ends (a job's x1, MULTI Table 1) when that is short of the plates' end:
+  /// tracking ends where the measured seam crosses the plane through at_mm normal to
+  /// direction (the seam's direction there; any length > 0). The crossing (between the two
+  /// measured seam points either side of it) is the last seam point the path builder gets,
+  /// so the path ends on it or at most path.downsample_mm short of it; the torch stops
+  /// there, FINISHING then FINISHED with the arc off. The plates' end still ends the
+  /// weld if it comes first. Nullopt: the weld runs to the plates' end.
+  struct WeldEnd {
+    Vec3 at_mm = Vec3::Zero();
+    Vec3 direction = Vec3::UnitX();
+  };
+  std::optional<WeldEnd> weld_end;
 
   /// Everything from the cell config: joint, extraction method, tracking (Pauta, path,
   /// torch angles), the velocity law (tracking and robot limits), camera buffers/timeout.
@@ -274,6 +286,8 @@ class PlannerStage {
   PathBuilder builder_;
   int end_invalid_frames_;
   double end_gap_mm_, end_stripe_ratio_, shortening_ratio_;
+  std::optional<PipelineConfig::WeldEnd> weld_end_;  // direction normalised
+  SeamPoint last_point_;       // the last valid seam point (the weld end's crossing)
   bool have_valid_ = false, ended_ = false;
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
   int invalid_all_ = 0;        // invalid frames in a row with a full stripe
