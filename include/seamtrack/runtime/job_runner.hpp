@@ -104,8 +104,8 @@ class JobRunner {
 
   /// Throws std::invalid_argument on an empty job, a weld whose scan direction is zero or
   /// not finite, or whose planned end is within 1 mm of its start (start-up). The backends
-  /// must be open and started (the camera) and
-  /// connected (robot, welder); they must outlive the runner.
+  /// must be open and started (the camera) and connected (robot, welder); they must outlive
+  /// the runner.
   JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
             hal::Welder& welder, std::vector<JobWeldPlan> welds, JobRunnerConfig config, Starter starter = {});
   ~JobRunner();
