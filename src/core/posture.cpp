@@ -227,6 +227,7 @@ void PathBuilder::reset() noexcept {
   have_kept_ = false;
   next_seq_ = next_emit_ = 0;
   z_prev_ = cfg_.z_hint;
+  x_prev_.setZero();
   last_pos_.setZero();
   s_total_ = 0;
   have_last_pos_ = false;
@@ -239,6 +240,10 @@ bool PathBuilder::push(const SeamPoint& p) noexcept {
   ++stats_.pushed;
   if (!p.p_mm.allFinite() || !std::isfinite(p.t_s)) {
     ++stats_.invalid;
+    return false;
+  }
+  if (have_kept_ && (p.p_mm - last_kept_).dot(x_prev_) < 0) {
+    ++stats_.behind;  // the path goes on along the seam, never back
     return false;
   }
   SeamPoint q = p;
@@ -389,6 +394,7 @@ void PathBuilder::emit_up_to(std::uint64_t last_seq) noexcept {
     if (post.z_source != ZSource::bisector) ++stats_.z_fallback;
     if (post.x_source != XSource::toward_m) ++stats_.x_fallback;
     z_prev_ = post.r.col(2);
+    x_prev_ = post.r.col(0);
 
     if (have_last_pos_) s_total_ += (pos - last_pos_).norm();
     last_pos_ = pos;

@@ -100,6 +100,26 @@ TEST(PipelineClosedLoop, HeavySpatterAndFivePercentCorruptFrames) {
   EXPECT_GT(r.outliers_rejected, 0u);
 }
 
+TEST(PipelineClosedLoop, FiveTimesTheTravelSpeedStaysOnTheSeam) {
+  // 40 mm/s instead of 8, on the straight V-groove and the curved fillet: the law is slowed
+  // by its 45 deg/s angular limit and the torch falls back now and then, the laser ahead of
+  // it measuring the seam again behind the path's newest points. Those points are dropped
+  // (PathBuilder: the path never turns round); before, the path turned round behind the
+  // torch: 7 mm and 180 deg off on the straight groove, a robot_deviation fault on the curve.
+  for (const char* name : {"v-groove-straight.yaml", "fillet-planar-curve.yaml"}) {
+    config::CellConfig cell = test::sim_cell();
+    cell.tracking.travel_speed_mm_s = 40;
+    sim::Scenario sc = scenario(name);
+    const SimReport r = run(cell, sc);
+    print((std::string(name) + " at 40 mm/s").c_str(), r);
+    EXPECT_EQ(r.state, "FINISHED") << name;
+    EXPECT_TRUE(r.faults.empty()) << name;
+    expect_within_limits(r);
+    EXPECT_LE(r.tracking_error_mm.max, 1.0) << name;
+    EXPECT_LT(r.orientation_error_deg.max, 15.0) << name;
+  }
+}
+
 struct JointCase {
   const char* name;
   const char* scenario;

@@ -495,3 +495,39 @@ TEST(TrajPathBuilder, RejectsBadConfigAndInput) {
   }
   EXPECT_EQ(n, 3);
 }
+
+TEST(TrajPathBuilder, TheTorchFallingBackDoesNotTurnThePathRound) {
+  // The laser runs ahead of the torch: a torch that falls back (the velocity law slowed by
+  // its angular limit, a robot that lags) measures the seam again behind the points already
+  // kept. Those must not become path points: a path turned round behind the torch turns its
+  // posture through 180 deg (seen at 40 mm/s in the simulated cell before this rule).
+  PathBuilderConfig cfg;
+  PathBuilder b(cfg);
+  std::vector<PathPoint> out;
+  auto push_at = [&](double x, int i) {
+    SeamPoint sp;
+    sp.t_s = 0.03 * i;
+    sp.p_mm = Vec3(x, 0, 0);
+    sp.side_l = Vec3(0, 1, 1);
+    sp.side_r = Vec3(0, -1, 1);
+    sp.camera_mm = sp.p_mm + Vec3(-40, 0, 120);
+    sp.has_camera = true;
+    b.push(sp);
+    PathPoint pp;
+    while (b.pop(pp)) out.push_back(pp);
+  };
+  int i = 0;
+  for (double x = 0; x <= 30; x += 0.5) push_at(x, i++);   // forward to 30 mm
+  for (double x = 30; x >= 18; x -= 0.5) push_at(x, i++);  // the laser back over 12 mm
+  for (double x = 18; x <= 50; x += 0.5) push_at(x, i++);  // and on again
+  b.flush();
+  PathPoint pp;
+  while (b.pop(pp)) out.push_back(pp);
+  ASSERT_GT(out.size(), 30u);
+  for (std::size_t k = 1; k < out.size(); ++k) {
+    EXPECT_GT(out[k].path.translation().x(), out[k - 1].path.translation().x()) << "path point " << k;
+    EXPECT_GT(out[k].path.linear().col(0).x(), 0.99) << "path point " << k << ": X turned";
+  }
+  EXPECT_GT(b.stats().behind, 20u);
+  EXPECT_NEAR(out.back().path.translation().x(), 50, 1.0);
+}

@@ -144,6 +144,7 @@ struct PathBuilderStats {
   std::uint64_t z_fallback = 0; // posture Z not from the bisector
   std::uint64_t x_fallback = 0; // posture X from the tangent instead of M_i
   std::uint64_t failed = 0;     // no posture at all (points dropped)
+  std::uint64_t behind = 0;     // measured behind the last kept point along the path (dropped)
   std::uint64_t overflowed = 0; // released but lost because pop() was not called
 };
 
@@ -152,8 +153,11 @@ class PathBuilder {
   /// Throws std::invalid_argument on a bad configuration (construction only).
   explicit PathBuilder(const PathBuilderConfig& cfg = {});
 
-  /// Adds a filtered seam point; false when the down-sampler dropped it (or it is not
-  /// finite). May release path points: pop them after every push.
+  /// Adds a filtered seam point; false when the down-sampler dropped it, it is not finite,
+  /// or it lies behind the last kept point along the path's direction (the X of the last
+  /// path point released): the path only goes on along the seam. A torch that falls back
+  /// (the laser ahead of it falling back with it) must not have its path turned round
+  /// behind it. May release path points: pop them after every push.
   bool push(const SeamPoint& p) noexcept;
   bool pop(PathPoint& out) noexcept;
   /// End of the seam: releases the last m points (one-sided fits), and one more for the
@@ -193,6 +197,7 @@ class PathBuilder {
   std::vector<Vec3> win_;  // scratch: window positions in order
   std::vector<double> s_;  // scratch: chord-length parameter
   Vec3 z_prev_;
+  Vec3 x_prev_ = Vec3::Zero();  // X of the last path point released (zero before it)
   Vec3 last_pos_ = Vec3::Zero();
   double s_total_ = 0;
   bool have_last_pos_ = false;
