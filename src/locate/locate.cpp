@@ -140,7 +140,21 @@ struct OutlineEdge {
 };
 
 /// The sides of a mesh's sharp edges (dihedral angle above 30 degrees, or open edges).
+/// Triangles meet where their vertices coincide (to 1e-4 mm), whatever their indices: an STL
+/// file's triangles share no vertices (Open3D's reader merges only some), and an edge between
+/// two faces seen as two open edges would be taken for a silhouette edge with no face across
+/// it (its side face, seen by the camera, then counted as past the edge: the edge fitted
+/// outward by a share of the plate's thickness; `seamtrack sim --job` placed the plate
+/// 0.64 mm off so).
 std::vector<OutlineEdge> outline_edges(const Mesh& m) {
+  // One id per distinct position.
+  std::map<std::tuple<long long, long long, long long>, int> ids;
+  std::vector<int> id(m.vertices.size());
+  for (std::size_t v = 0; v < m.vertices.size(); ++v) {
+    const Vec3& x = m.vertices[v];
+    const auto key = std::make_tuple(std::llround(x.x() * 1e4), std::llround(x.y() * 1e4), std::llround(x.z() * 1e4));
+    id[v] = ids.emplace(key, static_cast<int>(v)).first->second;
+  }
   std::map<std::pair<int, int>, std::vector<std::pair<Vec3, Vec3>>> by_edge;  // (normal, third vertex)
   for (const Eigen::Vector3i& t : m.triangles) {
     const Vec3& p0 = m.vertices[static_cast<std::size_t>(t[0])];
@@ -150,7 +164,7 @@ std::vector<OutlineEdge> outline_edges(const Mesh& m) {
     if (!(cr.norm() > 0)) continue;
     const Vec3 n = cr.normalized();
     for (int k = 0; k < 3; ++k) {
-      const int i = t[k], j = t[(k + 1) % 3];
+      const int i = id[static_cast<std::size_t>(t[k])], j = id[static_cast<std::size_t>(t[(k + 1) % 3])];
       by_edge[{std::min(i, j), std::max(i, j)}].emplace_back(n, m.vertices[static_cast<std::size_t>(t[(k + 2) % 3])]);
     }
   }
