@@ -101,6 +101,12 @@ Transform to_iso(const Eigen::Matrix4d& m) {
 
 /// The most a normal group's points are up-weighted by (refine_point_to_plane).
 constexpr double kGroupBoost = 4.0;
+/// The other parts' silhouette edges are fitted from the rays on faces seen more obliquely
+/// than the reference part's (OutlineTerms::min_face_cos): a stiffener's side face, seen
+/// 55-70 degrees off its normal from a camera 20-35 degrees off the vertical, holds the
+/// stiffener along its length by its end edges (the 10 mm ends of its top face are too short
+/// to fit).
+constexpr double kPartFaceCos = 0.3;
 /// Gauss-Newton iterations per distance stage of refine().
 constexpr int kIterations = 10;
 
@@ -246,6 +252,9 @@ struct OutlineTerms {
   const std::vector<Vec3>* gaps = nullptr;
   const Rays* rays = nullptr;
   double band_mm = 9, on_tol_mm = 2.5, off_tol_mm = 10;
+  /// A silhouette edge's face is well seen: the cosine of the angle between its normal and
+  /// the direction to the camera at least this.
+  double min_face_cos = 0.5;
 };
 
 /// Point-to-mesh ICP: each measured point (base frame) to its exact closest point on the
@@ -306,7 +315,7 @@ Refined refine(const Cloud& meas, open3d::t::geometry::RaycastingScene& scene, T
       const Vec3 cam0 = part_T_base0 * rs.origin;
       for (const OutlineEdge& oe : *edges) {
         const Vec3 to_cam = cam0 - 0.5 * (oe.a + oe.b);
-        if (oe.n.dot(to_cam) < 0.5 * to_cam.norm() || oe.n2.dot(to_cam) > 0) continue;
+        if (oe.n.dot(to_cam) < outline.min_face_cos * to_cam.norm() || oe.n2.dot(to_cam) > 0) continue;
         const Vec3 ab = oe.b - oe.a;
         if (ab.norm() < 4 * band) continue;
         FittedEdge fe{&oe, {}};
@@ -1236,22 +1245,30 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
   }
   lap("raw points near", raw.size());
 
+  // The camera's rays (every measured pixel's), for the outline terms of refine().
+  const Rays all_rays = camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 1);
+  // The gaps of a part at a pose: the camera's points far beyond the part although their ray
+  // meets it (the part alone), where the ray meets it.
+  auto gaps_of = [&](std::size_t part, const Transform& at) {
+    const RayCaster caster({parts_[part]}, {at});
+    std::vector<Vec3> gaps;
+    for (std::size_t k = 0; k < all_rays.range.size(); ++k) {
+      const Vec3 dir(static_cast<double>(all_rays.dirs[3 * k]), static_cast<double>(all_rays.dirs[3 * k + 1]),
+                     static_cast<double>(all_rays.dirs[3 * k + 2]));
+      const RayCaster::Hit h = caster.cast(cam, dir);
+      if (!std::isfinite(h.t)) continue;
+      const double along = 4 * p.icp_final_distance_mm / std::max(std::abs(dir.dot(h.normal)), 1.0 / 3.0);
+      if (static_cast<double>(all_rays.range[k]) > h.t + along) gaps.push_back(cam + h.t * dir);
+    }
+    return gaps;
+  };
+
   // ---- the reference part alone, on the raw points: the workpiece pose ----
   {
     // The gaps: the camera's points far beyond the reference part although their ray meets
     // it (at the pose so far), where the ray meets it.
     const std::vector<OutlineEdge> edges = outline_edges(parts_[reference_].mesh);
-    const RayCaster ref_caster({parts_[reference_]}, {pose});
-    const Rays all_rays = camera_rays(camera_cloud, base_T_camera, p.max_depth_mm, 1);
-    std::vector<Vec3> gaps;
-    for (std::size_t k = 0; k < all_rays.range.size(); ++k) {
-      const Vec3 dir(static_cast<double>(all_rays.dirs[3 * k]), static_cast<double>(all_rays.dirs[3 * k + 1]),
-                     static_cast<double>(all_rays.dirs[3 * k + 2]));
-      const RayCaster::Hit h = ref_caster.cast(cam, dir);
-      if (!std::isfinite(h.t)) continue;
-      const double along = 4 * p.icp_final_distance_mm / std::max(std::abs(dir.dot(h.normal)), 1.0 / 3.0);
-      if (static_cast<double>(all_rays.range[k]) > h.t + along) gaps.push_back(cam + h.t * dir);
-    }
+    const std::vector<Vec3> gaps = gaps_of(reference_, pose);
     lap("gaps", gaps.size());
     pose = refine(raw, *models_[reference_].scene, pose, stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber,
                   kIterations, /*coarse_only=*/false,
@@ -1305,8 +1322,14 @@ Result Localiser::locate(const Cloud& camera_cloud, const Transform& base_T_came
             have = true;
           }
         }
+        // With the outline terms as the reference part's (projective outline, gaps, the
+        // silhouette edges fitted from the rays).
+        const std::vector<OutlineEdge> part_edges = outline_edges(parts_[i].mesh);
+        const std::vector<Vec3> part_gaps = gaps_of(i, best_start.base_T_part);
         poses[i] = refine(target, *models_[i].scene, best_start.base_T_part,
-                          stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber, kIterations)
+                          stages(2 * p.voxel_mm, p.icp_final_distance_mm), huber, kIterations, /*coarse_only=*/false,
+                          OutlineTerms{&cam, &part_edges, &part_gaps, &all_rays, 3 * p.voxel_mm,
+                                       p.icp_final_distance_mm, 4 * p.icp_final_distance_mm, kPartFaceCos})
                        .base_T_part;
       }
     }

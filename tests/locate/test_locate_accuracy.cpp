@@ -11,6 +11,7 @@
 #include <numbers>
 #include <random>
 #include <cstdlib>
+#include <map>
 #include <string>
 
 namespace {
@@ -174,6 +175,136 @@ TEST(LocateAccuracy, AssemblyVariations) {
     }
   }
   std::printf("assembly variations up to ±8 mm: worst error %.3f mm\n", worst);
+}
+
+/// The scene of `seamtrack sim --job --seed SEED` (src/programs/cli/sim_job.cpp, random_scene):
+/// the panel's centre (its bounding box's) within ±250 mm in x and y of (700, 0), 100–250 mm
+/// up, tilt up to ±3°, the camera aimed within ±30 mm of it; every stiffener moved by up to
+/// ±max_variation_mm in x and y and turned by up to ±0.5° about the CAD frame's z.
+struct SimJobScene {
+  Placement placement;
+  std::map<std::string, Transform> variations;
+};
+SimJobScene sim_job_scene(std::uint64_t seed, double max_variation_mm = 4) {
+  std::mt19937_64 rng(seed);
+  PlacementRange range;
+  range.centre_base = Vec3(700, 0, 0);
+  range.xy_mm = 250;
+  range.z_lo_mm = 100;
+  range.z_hi_mm = 250;
+  range.tilt_rad = 3 * kDeg;
+  range.target_off_mm = 30;
+  SimJobScene s;
+  s.placement = locate::random_placement(rng, Vec3(300, 200, 50), range);
+  std::uniform_real_distribution<double> var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
+  for (const PartModel& p : panel().parts) {
+    if (p.name == "plate") continue;
+    const Vec3 shift(var(rng), var(rng), 0);
+    s.variations[p.name] = make_transform(rot_z(var_yaw(rng)), shift);
+  }
+  return s;
+}
+
+/// A part's centre (the mean of its mesh's vertices), CAD frame.
+Vec3 part_centre(const std::string& part) {
+  for (const PartModel& p : panel().parts)
+    if (p.name == part) {
+      Vec3 c = Vec3::Zero();
+      for (const Vec3& v : p.mesh.vertices) c += v;
+      return c / static_cast<double>(p.mesh.vertices.size());
+    }
+  return Vec3::Zero();
+}
+
+/// The localiser of the panel's job as `seamtrack sim --job` makes it: its parts read back from
+/// the STL files that `seamtrack cloud --write-panel` writes (an STL file's triangles share no
+/// vertices).
+const Localiser& stl_localiser() {
+  static const Localiser l = [] {
+    const std::string dir = ::testing::TempDir() + "seamtrack_simjob_panel";
+    if (std::string err = write_panel_job(dir, "panel", panel()); !err.empty()) {
+      ADD_FAILURE() << err;
+      std::abort();
+    }
+    std::vector<PartModel> parts;
+    for (const PartModel& p : panel().parts) {
+      MeshRead m = read_mesh(dir + "/" + p.name + ".stl");
+      if (!m.mesh) {
+        ADD_FAILURE() << m.error;
+        std::abort();
+      }
+      parts.push_back({p.name, std::move(*m.mesh)});
+    }
+    if (std::getenv("SEAMTRACK_LOCATE_DEBUG"))
+      std::fprintf(stderr, "plate.stl: %zu vertices, %zu triangles\n", parts.front().mesh.vertices.size(),
+                   parts.front().mesh.triangles.size());
+    auto c = Localiser::create(std::move(parts), "plate", job::LocateParams{});
+    if (!c.localiser) {
+      ADD_FAILURE() << c.error;
+      std::abort();
+    }
+    return std::move(*c.localiser);
+  }();
+  return l;
+}
+
+// The scenes of `seamtrack sim --job` (its seeds; seed 2 is a known refusal, left out), with
+// the parts read from STL files as there: the plate within 0.5 mm / 0.2°, every stiffener's
+// shift within 0.3 mm. Measured (docs/localisation.md): the plate within 0.028 mm, 0.010°,
+// the stiffeners within 0.114 mm; before the outline edges were joined by vertex position,
+// seed 1's plate 0.647 mm off ((0.45, 0.46) mm in the CAD frame: its two camera-facing edges
+// fitted outward). ~6-15 s per localisation in Release (the test 40-60 s).
+TEST(LocateAccuracy, SimJobLikeScenes) {
+  double worst_c = 0, worst_a = 0, worst_part = 0;
+  for (const std::uint64_t seed : {1u, 3u, 4u, 5u, 6u}) {
+    if (!selected(static_cast<int>(seed))) continue;
+    const SimJobScene sc = sim_job_scene(seed);
+    ScanSpec s;
+    s.base_T_cad = sc.placement.base_T_cad;
+    s.base_T_camera = sc.placement.base_T_camera;
+    s.variations = sc.variations;
+    s.seed = seed;
+    const Cloud cloud = synthetic_scan(panel().parts, s);
+    const Result r = stl_localiser().locate(cloud, sc.placement.base_T_camera);
+    EXPECT_TRUE(r.ok()) << "seed " << seed << ": " << r.reason;
+    const Errors e = errors(r.base_T_cad, sc.placement.base_T_cad);
+    const Vec3 dc = sc.placement.base_T_cad.inverse() * (r.base_T_cad * kPanelCentre) - kPanelCentre;
+    std::printf("seed %d: %s fitness %.3f, centre %.3f mm (CAD frame [%.3f %.3f %.3f]), %.4f deg, %.2f s\n",
+                static_cast<int>(seed), to_string(r.status), r.fitness, e.centre_mm, dc.x(), dc.y(), dc.z(),
+                e.angle_deg, r.seconds);
+    if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
+      // Each top edge of the plate: how far the found one lies outward of the true one.
+      const Vec3 cam_cad = sc.placement.base_T_cad.inverse() * sc.placement.base_T_camera.translation();
+      const struct {
+        const char* name;
+        Vec3 mid, out;
+      } top_edges[] = {{"x=0", {0, 200, 10}, {-1, 0, 0}}, {"x=600", {600, 200, 10}, {1, 0, 0}},
+                       {"y=0", {300, 0, 10}, {0, -1, 0}}, {"y=400", {300, 400, 10}, {0, 1, 0}}};
+      for (const auto& te : top_edges) {
+        const Vec3 found = sc.placement.base_T_cad.inverse() * (r.base_T_cad * te.mid);
+        std::fprintf(stderr, "  edge %s: found %.3f mm outward of the truth; side face %s the camera\n", te.name,
+                     te.out.dot(found - te.mid), te.out.dot(cam_cad - te.mid) > 0 ? "facing" : "turned away from");
+      }
+    }
+    EXPECT_LT(e.centre_mm, 0.5) << "seed " << seed;
+    EXPECT_LT(e.angle_deg, 0.2) << "seed " << seed;
+    worst_c = std::max(worst_c, e.centre_mm);
+    worst_a = std::max(worst_a, e.angle_deg);
+    for (const auto& [name, v] : sc.variations) {
+      const PartResult* pr = r.part(name);
+      ASSERT_NE(pr, nullptr);
+      // Both variations (relative to the plate) at the part's centre.
+      const Vec3 c = part_centre(name);
+      const Vec3 truth = v * c - c, found = pr->variation * c - c;
+      const double err = (found - truth).norm();
+      std::printf("  %s: true [%.2f %.2f %.2f] found [%.2f %.2f %.2f] mm, error %.3f mm\n", name.c_str(), truth.x(),
+                  truth.y(), truth.z(), found.x(), found.y(), found.z(), err);
+      EXPECT_LT(err, 0.3) << "seed " << seed << ", " << name;
+      worst_part = std::max(worst_part, err);
+    }
+  }
+  std::printf("sim-job scenes: worst centre %.3f mm, worst angle %.4f deg, worst stiffener shift %.3f mm\n", worst_c,
+              worst_a, worst_part);
 }
 
 TEST(LocateRefusal, ADifferentObjectIsRefused) {
