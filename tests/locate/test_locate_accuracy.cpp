@@ -297,8 +297,20 @@ TEST(LocateAccuracy, SimJobLikeScenes) {
       const Vec3 c = part_centre(name);
       const Vec3 truth = v * c - c, found = pr->variation * c - c;
       const double err = (found - truth).norm();
-      std::printf("  %s: true [%.2f %.2f %.2f] found [%.2f %.2f %.2f] mm, error %.3f mm\n", name.c_str(), truth.x(),
-                  truth.y(), truth.z(), found.x(), found.y(), found.z(), err);
+      // The part's weld points (its true pose vs the found one) and its turn.
+      const Transform true_pose = sc.placement.base_T_cad * v;
+      double weld_err = 0;
+      for (const job::Weld& w : panel().welds)
+        if (w.part == name)
+          weld_err = std::max({weld_err, (pr->base_T_part * w.start_mm - true_pose * w.start_mm).norm(),
+                               (pr->base_T_part * w.end_mm - true_pose * w.end_mm).norm()});
+      std::printf("  %s: true [%.2f %.2f %.2f] found [%.2f %.2f %.2f] mm, error %.3f mm, %.4f deg, welds %.3f mm\n",
+                  name.c_str(), truth.x(), truth.y(), truth.z(), found.x(), found.y(), found.z(), err,
+                  rotation_angle_between(pr->variation.linear(), v.linear()) / kDeg, weld_err);
+      if (std::getenv("SEAMTRACK_LOCATE_DEBUG")) {
+        const Vec3 rpy = rpy_from_rotation(v.linear().transpose() * pr->variation.linear()) / kDeg;
+        std::fprintf(stderr, "  %s: turn error about x %.4f, y %.4f, z %.4f deg\n", name.c_str(), rpy.x(), rpy.y(), rpy.z());
+      }
       EXPECT_LT(err, 0.3) << "seed " << seed << ", " << name;
       worst_part = std::max(worst_part, err);
     }
