@@ -11,8 +11,12 @@
 #include <numbers>
 #include <random>
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 #include <string>
+#include <system_error>
+
+#include <unistd.h>
 
 namespace {
 
@@ -221,7 +225,8 @@ Vec3 part_centre(const std::string& part) {
 /// vertices).
 const Localiser& stl_localiser() {
   static const Localiser l = [] {
-    const std::string dir = ::testing::TempDir() + "seamtrack_simjob_panel";
+    // A folder of this process's own (another build's test run may write beside it).
+    const std::string dir = ::testing::TempDir() + "seamtrack_simjob_panel_" + std::to_string(::getpid());
     if (std::string err = write_panel_job(dir, "panel", panel()); !err.empty()) {
       ADD_FAILURE() << err;
       std::abort();
@@ -235,6 +240,8 @@ const Localiser& stl_localiser() {
       }
       parts.push_back({p.name, std::move(*m.mesh)});
     }
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
     if (std::getenv("SEAMTRACK_LOCATE_DEBUG"))
       std::fprintf(stderr, "plate.stl: %zu vertices, %zu triangles\n", parts.front().mesh.vertices.size(),
                    parts.front().mesh.triangles.size());
