@@ -176,6 +176,27 @@ Transform look_at(const Vec3& eye, const Vec3& target, const Vec3& up) {
   return make_transform(r, eye);
 }
 
+JobScene random_job_scene(std::uint64_t seed, const Vec3& centre_cad, const std::vector<std::string>& moving_parts,
+                          double max_variation_mm) {
+  constexpr double kDeg = std::numbers::pi / 180;
+  std::mt19937_64 rng(seed);
+  PlacementRange range;
+  range.centre_base = Vec3(700, 0, 0);
+  range.xy_mm = 250;
+  range.z_lo_mm = 100;
+  range.z_hi_mm = 250;
+  range.tilt_rad = 3 * kDeg;
+  range.target_off_mm = 30;
+  JobScene s;
+  s.placement = random_placement(rng, centre_cad, range);
+  std::uniform_real_distribution<double> var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
+  for (const std::string& name : moving_parts) {
+    const Vec3 shift(var(rng), var(rng), 0);
+    s.variations[name] = make_transform(rot_z(var_yaw(rng)), shift);
+  }
+  return s;
+}
+
 Placement random_placement(std::mt19937_64& rng, const Vec3& centre_cad, const PlacementRange& g) {
   std::uniform_real_distribution<double> yaw(0, 2 * std::numbers::pi), tilt(-g.tilt_rad, g.tilt_rad),
       xy(-g.xy_mm, g.xy_mm), z(g.z_lo_mm, g.z_hi_mm), off(-g.target_off_mm, g.target_off_mm),

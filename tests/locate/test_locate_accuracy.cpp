@@ -181,32 +181,13 @@ TEST(LocateAccuracy, AssemblyVariations) {
   std::printf("assembly variations up to ±8 mm: worst error %.3f mm\n", worst);
 }
 
-/// The scene of `seamtrack sim --job --seed SEED` (src/programs/cli/sim_job.cpp, random_scene):
-/// the panel's centre (its bounding box's) within ±250 mm in x and y of (700, 0), 100–250 mm
-/// up, tilt up to ±3°, the camera aimed within ±30 mm of it; every stiffener moved by up to
-/// ±max_variation_mm in x and y and turned by up to ±0.5° about the CAD frame's z.
-struct SimJobScene {
-  Placement placement;
-  std::map<std::string, Transform> variations;
-};
-SimJobScene sim_job_scene(std::uint64_t seed, double max_variation_mm = 4) {
-  std::mt19937_64 rng(seed);
-  PlacementRange range;
-  range.centre_base = Vec3(700, 0, 0);
-  range.xy_mm = 250;
-  range.z_lo_mm = 100;
-  range.z_hi_mm = 250;
-  range.tilt_rad = 3 * kDeg;
-  range.target_off_mm = 30;
-  SimJobScene s;
-  s.placement = locate::random_placement(rng, Vec3(300, 200, 50), range);
-  std::uniform_real_distribution<double> var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
-  for (const PartModel& p : panel().parts) {
-    if (p.name == "plate") continue;
-    const Vec3 shift(var(rng), var(rng), 0);
-    s.variations[p.name] = make_transform(rot_z(var_yaw(rng)), shift);
-  }
-  return s;
+/// The scene of `seamtrack sim --job --seed SEED` (src/programs/cli/sim_job.cpp): the same
+/// random_job_scene, the panel's bounding-box centre placed, every stiffener tacked off.
+JobScene sim_job_scene(std::uint64_t seed, double max_variation_mm = 4) {
+  std::vector<std::string> stiffeners;
+  for (const PartModel& p : panel().parts)
+    if (p.name != "plate") stiffeners.push_back(p.name);
+  return random_job_scene(seed, Vec3(300, 200, 50), stiffeners, max_variation_mm);
 }
 
 /// A part's centre (the mean of its mesh's vertices), CAD frame.
@@ -265,7 +246,7 @@ TEST(LocateAccuracy, SimJobLikeScenes) {
   double worst_c = 0, worst_a = 0, worst_part = 0;
   for (const std::uint64_t seed : {1u, 3u, 4u, 5u, 6u}) {
     if (!selected(static_cast<int>(seed))) continue;
-    const SimJobScene sc = sim_job_scene(seed);
+    const JobScene sc = sim_job_scene(seed);
     ScanSpec s;
     s.base_T_cad = sc.placement.base_T_cad;
     s.base_T_camera = sc.placement.base_T_camera;

@@ -78,6 +78,19 @@ struct Placement {
 /// centre_cad: the workpiece's centre in the CAD frame (placed at the random point).
 Placement random_placement(std::mt19937_64& rng, const Vec3& centre_cad, const PlacementRange& range = {});
 
+/// The scene of `seamtrack sim --job` (and the test that checks it): the workpiece's centre
+/// within ±250 mm in x and y of (700, 0), 100–250 mm up, tilt up to ±3°, the camera aimed
+/// within ±30 mm of it (the other ranges PlacementRange's); each part of moving_parts, in
+/// order, tacked off its CAD place by up to ±max_variation_mm in x and y (its z stays: it
+/// stands on the plate) and turned by up to ±0.5° about the CAD z. The same seed gives the
+/// same scene.
+struct JobScene {
+  Placement placement;
+  std::map<std::string, Transform> variations;  // true T_AV per moving part
+};
+JobScene random_job_scene(std::uint64_t seed, const Vec3& centre_cad, const std::vector<std::string>& moving_parts,
+                          double max_variation_mm);
+
 /// A camera pose looking from eye at target (camera z toward target, x roughly along the
 /// cross product of up and z).
 Transform look_at(const Vec3& eye, const Vec3& target, const Vec3& up = Vec3::UnitZ());

@@ -39,38 +39,6 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 double r4(double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; }
 nlohmann::ordered_json vec(const Vec3& v) { return {r4(v.x()), r4(v.y()), r4(v.z())}; }
 
-struct Scene {
-  Transform base_T_cad;
-  Transform base_T_camera;
-  std::map<std::string, Transform> variations;  // true T_AV of the non-reference parts
-};
-
-/// The placement nobody told the controller: yaw over the full circle, a few hundred mm
-/// either way, a few degrees of tilt; the RGB-D camera 1.1 m away, 20-35 deg off the
-/// vertical; every part but the reference displaced by up to max_variation_mm.
-Scene random_scene(const job::Job& job, const Vec3& centre_cad, std::uint64_t seed, double max_variation_mm) {
-  std::mt19937_64 rng(seed);
-  locate::PlacementRange range;
-  range.centre_base = Vec3(700, 0, 0);
-  range.xy_mm = 250;
-  range.z_lo_mm = 100;
-  range.z_hi_mm = 250;
-  range.tilt_rad = 3 * kDeg;
-  range.target_off_mm = 30;
-  const locate::Placement pl = locate::random_placement(rng, centre_cad, range);
-  std::uniform_real_distribution<double> var(-max_variation_mm, max_variation_mm), var_yaw(-0.5 * kDeg, 0.5 * kDeg);
-  Scene s;
-  s.base_T_cad = pl.base_T_cad;
-  s.base_T_camera = pl.base_T_camera;
-  for (const job::Part& p : job.parts) {
-    if (p.name == job.reference_part) continue;
-    // Tacked a few mm off its CAD place, in the plate's plane (z stays: it stands on it).
-    const Vec3 shift(var(rng), var(rng), 0);
-    s.variations[p.name] = make_transform(rot_z(var_yaw(rng)), shift);
-  }
-  return s;
-}
-
 }  // namespace
 
 int run_sim_job(const SimJobArgs& a) {
@@ -96,17 +64,22 @@ int run_sim_job(const SimJobArgs& a) {
       lo = lo.cwiseMin(v);
       hi = hi.cwiseMax(v);
     }
-  const Scene scene = random_scene(job, 0.5 * (lo + hi), a.seed, a.max_variation_mm);
+  // The placement nobody told the controller, every part but the reference tacked off its place.
+  std::vector<std::string> moving;
+  for (const job::Part& p : job.parts)
+    if (p.name != job.reference_part) moving.push_back(p.name);
+  const locate::JobScene js = locate::random_job_scene(a.seed, 0.5 * (lo + hi), moving, a.max_variation_mm);
+  const locate::Placement& scene = js.placement;
   locate::ScanSpec spec;
   spec.base_T_cad = scene.base_T_cad;
-  spec.variations = scene.variations;
+  spec.variations = js.variations;
   spec.base_T_camera = scene.base_T_camera;
   spec.seed = a.seed;
   const locate::Cloud cloud = locate::synthetic_scan(loc.parts(), spec);
   const locate::Result found = loc.locate(cloud, scene.base_T_camera);
 
   // The truth, in the form welds_in_base() takes.
-  const locate::Result truth = locate::true_result(job, scene.base_T_cad, scene.variations);
+  const locate::Result truth = locate::true_result(job, scene.base_T_cad, js.variations);
 
   nlohmann::ordered_json j;
   nlohmann::ordered_json jl_json;
@@ -121,8 +94,8 @@ int run_sim_job(const SimJobArgs& a) {
   nlohmann::ordered_json parts = nlohmann::ordered_json::array();
   for (const locate::PartResult& pr : found.parts) {
     if (pr.reference) continue;
-    const auto v = scene.variations.find(pr.name);
-    const Transform tv = v == scene.variations.end() ? Transform::Identity() : v->second;
+    const auto v = js.variations.find(pr.name);
+    const Transform tv = v == js.variations.end() ? Transform::Identity() : v->second;
     // Both as the shift of the part's centre (the variation turns the part a little too, so
     // its translation alone is not the centre's shift): the mean of its mesh's vertices.
     Vec3 centre = Vec3::Zero();
