@@ -12,8 +12,8 @@ bin=$1; src=$2
 if "$bin/seamtrack" cloud --write-panel "$work/x" 2>&1 | grep -q "without Open3D"; then
   echo "skipped: built without Open3D"; exit 0
 fi
-# The cell welds fillets; 20 mm/s so that the 500 mm weld takes some 27 s (at 40 mm/s the
-# simulated cell loses the seam: seam_lost).
+# The cell welds fillets; 20 mm/s so that the 500 mm weld takes some 27 s (40 mm/s passes
+# too since the path builder drops seam points behind the path; before, it lost the seam).
 sed -i -e '/^joint:/,/^[a-z]/ s/^  type: .*/  type: fillet/' -e 's/^  travel_speed_mm_s: .*/  travel_speed_mm_s: 20/' "$cell"
 grep -q "^  type: fillet" "$cell" || fail "the cell copy does not weld fillets"
 expect_exit 0 "write panel" "$bin/seamtrack" cloud --write-panel "$work/panel"
