@@ -27,14 +27,17 @@ double standoff_mm(const config::CellConfig& cell, const JobWeldPlan& w) {
 
 }  // namespace
 
-void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, const Vec3& start, double blend_mm) {
+void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, double blend_mm) {
   if (w.torch) pc.path.torch = *w.torch;
   if (w.posture_change) {
     pc.path.change_point_mm = w.posture_change->at_mm;  // where the path passes x_m
     pc.path.torch_after = w.posture_change->after;
     pc.path.change_blend_mm = blend_mm;
   }
-  if (w.planned_end_mm) pc.weld_end = PipelineConfig::WeldEnd{*w.planned_end_mm, (*w.planned_end_mm - start).normalized()};
+  // The end plane's normal from the plan (x1 - x0, more than 1 mm: checked at start-up), not
+  // from the found start, which on a short weld could lie anywhere the search reached.
+  if (w.planned_end_mm)
+    pc.weld_end = PipelineConfig::WeldEnd{*w.planned_end_mm, (*w.planned_end_mm - w.planned_start_mm).normalized()};
 }
 
 JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Camera& camera, hal::Robot& robot,
@@ -94,7 +97,7 @@ PipelineConfig JobRunner::phase_config(std::size_t i, JobStep step, const Transf
     pc.move_waypoints = {scan_pose(cell_, w.start_posture, found_.at(i).value_or(w.planned_start_mm), pitch)};
     pc.move.speed_mm_s = std::min(cfg_.move_speed_mm_s, pc.law.max_speed_mm_s);
   } else {
-    apply_weld_tracking(pc, w, found_.at(i).value_or(w.planned_start_mm), cfg_.posture_blend_mm);
+    apply_weld_tracking(pc, w, cfg_.posture_blend_mm);
   }
   if (cfg_.tweak) cfg_.tweak(pc);
   return pc;

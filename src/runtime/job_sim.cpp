@@ -405,7 +405,7 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     PathBuilderConfig used_path;
     run.tweak = [&, user = opt.run.tweak](PipelineConfig& pc) {
       if (user) user(pc);
-      apply_weld_tracking(pc, weld, found.start_mm, opt.posture_blend_mm);  // as the daemon's job runner
+      apply_weld_tracking(pc, weld, opt.posture_blend_mm);  // as the daemon's job runner
       used_path = pc.path;
     };
     if (!run_sim(cell, sc, run, wr.tracking, error)) {

@@ -261,7 +261,9 @@ TEST(JobRunner, ThreeWeldsMovedToAndTrackedOneAfterAnother) {
     const double along = (o.end_tool_mm[0] - x1_target).dot(dir);
     std::printf("[ job runner ]   weld 1: stopped %.3f mm from its x1 along the seam (%.1f mm short of the plates' "
                 "end)\n", along, wp.curve().length() - kWeld1End);
-    EXPECT_LT(std::abs(along), 1.0);
+    // The path ends on the crossing or up to its down-sampling distance (1 mm) short of it.
+    EXPECT_LT(along, 0.3);
+    EXPECT_GT(along, -(PipelineConfig::from_cell(c.cell).path.downsample_mm + 0.3));
   }
   for (std::size_t i = 0; i < kTruth.size(); ++i) {
     EXPECT_GT(o.arc_s[i], 5.0) << "weld " << i + 1;  // 100-120 mm at 8 mm/s, arc on

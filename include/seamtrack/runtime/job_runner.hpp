@@ -77,9 +77,9 @@ struct JobRunnerConfig {
 };
 
 /// A weld's own tracking settings on a phase's configuration: its torch angles (alpha, beta,
-/// d), its posture change at x_m (blended over blend_mm) and its end x1 (the plane normal to
-/// x1 - start). `start`: where the weld starts (the found start, else the planned x0).
-void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, const Vec3& start, double blend_mm);
+/// d), its posture change at x_m (blended over blend_mm) and its end x1 (the plane through
+/// it normal to the planned x1 - x0).
+void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, double blend_mm);
 
 enum class JobStep : std::uint8_t { move, search, to_start, track };
 const char* to_string(JobStep s);  // "move", "search", "to_start", "track"
