@@ -343,7 +343,7 @@ class Daemon {
       job_->runner->stop();
       log_phases();
       const JobRunner& r = *job_->runner;
-      ended_job_ = JobProgress{r.weld_index() + 1, r.weld(r.weld_index()).name, to_string(r.step()), r.welds_finished()};
+      ended_job_ = progress_of(r);
       spdlog::info("job '{}' {} after {:.1f} s: {} of {} welds finished", opt_.job->name,
                    before == PipelineState::finished ? "FINISHED" : to_string(before), t, r.welds_finished(),
                    r.weld_count());
@@ -548,10 +548,7 @@ class Daemon {
       jj["welds"] = opt_.job->welds.size();
       // The running job's progress; after it, where the last one ended (until the next start).
       const JobRunner* r = job_ ? job_->runner.get() : nullptr;
-      const std::optional<JobProgress> at =
-          r != nullptr ? JobProgress{r->weld_index() + 1, r->weld(r->weld_index()).name, to_string(r->step()),
-                                     r->welds_finished()}
-                       : ended_job_;
+      const std::optional<JobProgress> at = r != nullptr ? progress_of(*r) : ended_job_;
       jj["weld"] = at ? nlohmann::ordered_json(at->weld) : nlohmann::ordered_json(nullptr);
       jj["weld_name"] = at ? nlohmann::ordered_json(at->weld_name) : nlohmann::ordered_json(nullptr);
       jj["step"] = at ? nlohmann::ordered_json(at->step) : nlohmann::ordered_json(nullptr);
@@ -653,6 +650,9 @@ class Daemon {
     std::size_t welds_finished = 0;
   };
   std::optional<JobProgress> ended_job_;
+  static JobProgress progress_of(const JobRunner& r) {
+    return {r.weld_index() + 1, r.weld(r.weld_index()).name, to_string(r.step()), r.welds_finished()};
+  }
   std::string last_fault_, last_fault_detail_;
   Request pending_ = Request::none;
   std::optional<std::string> answer_;
