@@ -52,6 +52,7 @@ FeatureExtractor::FeatureExtractor(Joint joint, int max_width, const FeaturePara
   run_prev_.assign(w + 1, 0);
   run_next_.assign(w + 1, 0);
   mom_.assign(5 * (w + 1), 0.0);
+  alt_v_.assign(w, 0.0);
 }
 
 std::size_t FeatureExtractor::scratch_fingerprint() const {
@@ -72,6 +73,7 @@ std::size_t FeatureExtractor::scratch_fingerprint() const {
   add(run_prev_);
   add(run_next_);
   add(mom_);
+  add(alt_v_);
   return h;
 }
 
@@ -261,6 +263,10 @@ bool FeatureExtractor::extract(const CenterLine& line, JointFeatures& out) {
   out.segment_length_px.fill(0.f);
   out.segment_count = 0;
   out.total_length_px = 0;
+  out.candidates = 0;
+  out.runner_up_px = Vec2::Zero();
+  out.runner_up_score = 0;
+  out.deeper = 0;
   if (line.width > max_width_) {
     out.reason = "line wider than the extractor";
     return false;
@@ -278,7 +284,17 @@ bool FeatureExtractor::extract(const CenterLine& line, JointFeatures& out) {
     case Joint::v_groove: ok = v_groove(n, out); break;
     case Joint::fillet: ok = fillet(n, out); break;
     case Joint::lap: ok = lap(n, out); break;
-    case Joint::butt: ok = img_.empty() ? butt(n, out) : butt_image(n, out); break;
+    case Joint::butt: {
+      ok = img_.empty() ? butt(n, out) : butt_image(n, out);
+      if (!ok) {
+        // No single clean gap: search for one dip or one hi-lo step between level plates.
+        const char* why = out.reason;
+        out.lines.clear();
+        ok = butt_search(n, out);
+        if (!ok && out.reason[0] == '\0') out.reason = why;
+      }
+      break;
+    }
   }
   img_ = GrayView{};
   line_ = nullptr;
@@ -294,6 +310,22 @@ bool FeatureExtractor::extract(const CenterLine& line, JointFeatures& out) {
   out.reason = "";
   out.confidence = clamp01(out.confidence);
   return true;
+}
+
+// ---------------------------------------------------------------------------------------
+// Metric constructions (exact with a sensor model, image approximations without).
+
+// Which image direction is deeper: the params' choice, else the sensor model's (a point a
+// few rows down the image centre column farther from the camera than one a few rows up: the
+// reference mounting, +1), else 0 (the models try both).
+int FeatureExtractor::deeper_sign() const {
+  if (p_.deeper != 0) return p_.deeper > 0 ? 1 : -1;
+  if (sensor_ == nullptr) return 0;
+  const auto& k = sensor_->camera().intrinsics();
+  const Triangulated a = sensor_->pixel_to_camera(Vec2(k.cx_px, k.cy_px - 20));
+  const Triangulated b = sensor_->pixel_to_camera(Vec2(k.cx_px, k.cy_px + 20));
+  if (!a.ok() || !b.ok()) return 0;
+  return b.p.norm() >= a.p.norm() ? 1 : -1;
 }
 
 // The point of the plate line (v = a + b (u - uc)) reached from q along the plates' normal:

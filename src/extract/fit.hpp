@@ -278,6 +278,45 @@ inline int best_split(const Pts& p, double* mom, int lo) {
   return best_k;
 }
 
+// Prefix moments of the points (5 per prefix: du, dv, du2, dudv, dv2 relative to the first
+// point), as best_split() builds them: the least-squares line of any index range in O(1).
+inline void prefix_moments(const Pts& p, double* mom) {
+  mom[0] = mom[1] = mom[2] = mom[3] = mom[4] = 0;
+  const double u0 = p.u[0], v0 = p.v[0];
+  for (int i = 0; i < p.n; ++i) {
+    const double du = p.u[i] - u0, dv = p.v[i] - v0;
+    double* c = mom + 5 * (i + 1);
+    const double* q = mom + 5 * i;
+    c[0] = q[0] + du;
+    c[1] = q[1] + dv;
+    c[2] = q[2] + du * du;
+    c[3] = q[3] + du * dv;
+    c[4] = q[4] + dv * dv;
+  }
+}
+
+// The least-squares line v = a + b (u - uc) of the points [i0, i1) from their prefix moments
+// (rms: the vertical rms of the fit); false with fewer than 3 points or no spread in u.
+inline bool range_line(const Pts& p, const double* mom, int i0, int i1, Line& l) {
+  const double n = i1 - i0;
+  if (n < 3) return false;
+  const double* a = mom + 5 * i0;
+  const double* c = mom + 5 * i1;
+  const double su = c[0] - a[0], sv = c[1] - a[1], suu = c[2] - a[2], suv = c[3] - a[3];
+  const double cuu = suu - su * su / n;
+  if (cuu <= 1e-9) return false;
+  l = Line{};
+  l.b = (suv - su * sv / n) / cuu;
+  l.uc = p.u[0] + su / n;
+  l.a = p.v[0] + sv / n;
+  l.rms = std::sqrt(sse(mom, i0, i1) / n);
+  l.n = l.total = i1 - i0;
+  l.umin = p.u[i0];
+  l.umax = p.u[i1 - 1];
+  l.ok = true;
+  return true;
+}
+
 // Image direction of the plates' normal (pointing deeper, +v) for plates of image slope s:
 // perpendicular to them in the laser plane's metric, (u, v) scaled by (1, depth_aspect).
 inline Vec2 normal_dir(double s, double depth_aspect) {
@@ -619,10 +658,5 @@ inline FittedLine face_fitted(const Vec2& a, const Vec2& b, int rows) {
   f.u1 = static_cast<int>(std::ceil(std::max(a.x(), b.x())));
   return f;
 }
-
-
-// ---------------------------------------------------------------------------------------
-// Metric constructions (exact with a sensor model, image approximations without).
-
 
 }  // namespace seamtrack::extract::detail

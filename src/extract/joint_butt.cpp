@@ -390,4 +390,151 @@ bool FeatureExtractor::butt_image(int n, JointFeatures& out) {
                      wn[0] > 0 && wn[1] > 0 ? 1.0 : 0.9, out);
 }
 
+// ---------------------------------------------------------------------------------------
+// butt, searched: when the gap model above finds no single clean gap (real stripes: speckle
+// breaks, chamfered or rounded edges, one plate higher than the other), every place is a
+// candidate for ONE feature between two level plates: a dip (the gap, or chamfered edges,
+// seen as points deeper than both plates) or a hi-lo step (the plates misaligned by
+// butt_min_step_px .. butt_max_hilo_px, no gap). The plates are least-squares lines on
+// windows either side (prefix moments, O(1) each), the feature at four half-widths; each
+// candidate is scored (depth or step against the noise, the plates' straightness and level),
+// and the best is the answer when it beats the runner-up elsewhere by min_score_margin.
+// Without a sensor model (or params.deeper) a dip may open toward +v or -v.
+
+namespace {
+
+struct ButtCand {
+  double score = 0;
+  bool step = false;
+  Line L, R;
+  Vec2 el, er, p0;
+};
+
+}  // namespace
+
+bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
+  const int w = std::max(2 * p_.min_points_per_line, 60);  // plate window, points
+  constexpr int kHalf[4] = {3, 8, 16, 30};                  // the feature's half-width, points
+  if (n < 2 * w + 2 * kHalf[0] + 1) return false;
+  const double tol = D(p_.inlier_tol_px), max_rms = 0.6 * D(p_.max_line_rms_px);
+  const double min_depth = std::max(D(p_.butt_min_depth_px), tol);
+  const int fixed = deeper_sign();
+  ButtCand best, second;
+  int best_dir = 1;
+  for (const int dir : {1, -1}) {
+    if (fixed != 0 && dir != fixed) continue;
+    const double* v = sv_.data();
+    if (dir < 0) {
+      for (int i = 0; i < n; ++i) alt_v_[at(i)] = -sv_[at(i)];
+      v = alt_v_.data();
+    }
+    const Pts P{su_.data(), v, n};
+    prefix_moments(P, mom_.data());
+    for (const int h : kHalf) {
+      for (int k = w + h; k + h + 1 + w <= n; ++k) {
+        const int a0 = k - h - w, a1 = k - h, b0 = k + h + 1, b1 = k + h + 1 + w;
+        if (P.u[a1 - 1] - P.u[a0] > 3.0 * w || P.u[b1 - 1] - P.u[b0] > 3.0 * w) continue;
+        if (P.u[b0] - P.u[a1 - 1] > D(p_.butt_max_gap_px) + 2.0 * h) continue;
+        Line L, R;
+        if (!range_line(P, mom_.data(), a0, a1, L) || !range_line(P, mom_.data(), b0, b1, R)) continue;
+        if (L.rms > max_rms || R.rms > max_rms || angle_deg(L, R) > D(p_.max_outer_angle_deg)) continue;
+        const double uc = P.u[k];
+        const double off = R.v(uc) - L.v(uc);
+        const double c_str = std::sqrt(clamp01(1.0 - std::max(L.rms, R.rms) / max_rms));
+        ButtCand c;
+        c.L = L;
+        c.R = R;
+        if (std::abs(off) <= D(p_.butt_max_mismatch_px)) {
+          // A dip: interior points deeper than both plates.
+          double maxd = 0;
+          for (int i = a1; i < b0; ++i) maxd = std::max(maxd, P.v[i] - std::max(L.v(P.u[i]), R.v(P.u[i])));
+          if (maxd < min_depth) continue;
+          // The plate edges: where the points leave each plate's line.
+          int il = a1 - 1, ir = b0;
+          while (il + 1 < b0 && L.depth(P.u[il + 1], P.v[il + 1]) <= tol) ++il;
+          while (ir - 1 > il && R.depth(P.u[ir - 1], P.v[ir - 1]) <= tol) --ir;
+          if (ir - il < 2) continue;
+          const double ul = P.u[il] + 0.5, ur = P.u[ir] - 0.5;
+          if (ur - ul < D(p_.butt_min_gap_px) - 1 || ur - ul > D(p_.butt_max_gap_px)) continue;
+          c.el = Vec2(ul, L.v(ul));
+          c.er = Vec2(ur, R.v(ur));
+          c.p0 = 0.5 * (c.el + c.er);
+          c.score = clamp01(maxd / (4.0 * min_depth)) * c_str *
+                    (1.0 - 0.5 * std::abs(off) / std::max(1e-6, D(p_.butt_max_mismatch_px)));
+        } else if (std::abs(off) >= D(p_.butt_min_step_px) && std::abs(off) <= D(p_.butt_max_hilo_px) && h <= 8) {
+          // A hi-lo step: the interior goes from one level to the other, monotonically.
+          const double mid_lv = 0.5 * off;  // relative to the left plate
+          double us = -1;
+          bool mono = true;
+          double last = -1e9;
+          for (int i = a1; i < b0; ++i) {
+            const double rel = (P.v[i] - L.v(P.u[i])) * (off > 0 ? 1.0 : -1.0);
+            if (rel < last - tol) mono = false;
+            last = std::max(last, rel);
+            if (us < 0 && rel >= std::abs(mid_lv) && i > a1) {
+              const double r0 = (P.v[i - 1] - L.v(P.u[i - 1])) * (off > 0 ? 1.0 : -1.0);
+              const double t = (std::abs(mid_lv) - r0) / std::max(1e-9, rel - r0);
+              us = P.u[i - 1] + std::clamp(t, 0.0, 1.0) * (P.u[i] - P.u[i - 1]);
+            }
+          }
+          if (!mono || us < 0 || P.u[b0] - P.u[a1 - 1] > 12) continue;
+          const double vs = 0.5 * (L.v(us) + R.v(us));
+          c.step = true;
+          c.el = Vec2(us, L.v(us));
+          c.er = Vec2(us, R.v(us));
+          c.p0 = Vec2(us, vs);
+          c.score = clamp01(std::abs(off) / (2.0 * D(p_.butt_min_step_px))) * c_str * 0.9;
+        } else {
+          continue;
+        }
+        if (dir < 0) {
+          c.L.a = -c.L.a;
+          c.L.b = -c.L.b;
+          c.R.a = -c.R.a;
+          c.R.b = -c.R.b;
+          c.el.y() = -c.el.y();
+          c.er.y() = -c.er.y();
+          c.p0.y() = -c.p0.y();
+        }
+        // The same feature from several windows counts once (the best window).
+        if (best.score > 0 && std::abs(c.p0.x() - best.p0.x()) <= 30) {
+          if (c.score > best.score) {
+            best = c;
+            best_dir = dir;
+          }
+        } else if (c.score > best.score) {
+          if (best.score > 0 && std::abs(best.p0.x() - c.p0.x()) > 30) second = best;
+          best = c;
+          best_dir = dir;
+        } else if (c.score > second.score && std::abs(c.p0.x() - best.p0.x()) > 30) {
+          second = c;
+        }
+      }
+    }
+  }
+  if (second.score > 0 && std::abs(second.p0.x() - best.p0.x()) <= 30) second = ButtCand{};
+  if (best.score < D(p_.min_candidate_score)) return false;
+  out.candidates = second.score > 0 ? 2 : 1;
+  out.runner_up_px = second.p0;
+  out.runner_up_score = second.score;
+  out.deeper = best.step ? 0 : best_dir;
+  out.lines.set("left", to_fitted(best.L));
+  out.lines.set("right", to_fitted(best.R));
+  if (best.score - second.score < D(p_.min_score_margin)) {
+    out.reason = "ambiguous gap";
+    return false;
+  }
+  const double d = D(p_.p12_distance_px);
+  const double width = best.er.x() - best.el.x();
+  out.points.set("p0", best.p0);
+  out.points.set("p1", best.el - (d - 0.5 * width) * best.L.dir());
+  out.points.set("p2", best.er + (d - 0.5 * width) * best.R.dir());
+  out.points.set("edge_l", best.el);
+  out.points.set("edge_r", best.er);
+  out.seam_px = best.p0;
+  out.confidence = 0.8 * best.score;
+  out.reason = "";
+  return true;
+}
+
 }  // namespace seamtrack::extract

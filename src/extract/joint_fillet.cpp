@@ -1,120 +1,406 @@
-// The fillet joint model (MULTI §3.1.1): two lines meeting at an inside corner.
+// The fillet joint model (MULTI §3.1.1): two legs meeting at an inside corner. It searches,
+// then chooses: every place where the stripe turns toward the deeper side (at two scales) and
+// every step in it is a candidate; each is refined (robust legs fitted away from the corner,
+// the corner from their intersection, or the deeper end of a step at the root), checked and
+// scored against the template (turn, leg length, straightness, the points explained next to
+// it); the best is the answer when its score beats the runner-up's by min_score_margin.
+// Without a sensor model (or params.deeper) both mountings are tried: the deeper side is
+// +v or -v.
 // See include/seamtrack/extract/features.hpp and docs/extraction-features.md.
 //
-// Image conventions: u is the column (the stripe runs along u), v the row (down); larger v is
-// farther from the camera (deeper). "left" / "_l" always means the smaller u (image left).
+// Image conventions: u is the column (the stripe runs along u), v the row (down); with the
+// reference mounting larger v is farther from the camera (deeper). "left" / "_l" always means
+// the smaller u (image left).
 #include "fit.hpp"
 
 namespace seamtrack::extract {
 
 using namespace detail;
 
+namespace {
+
+constexpr int kMaxCandidates = 8;  // per mounting
+constexpr int kScales[2] = {25, 120};  // points per window of the turn detector
+constexpr int kLegBreak = 12;          // this many unexplained points in a row end a leg
+
+// Least-squares slope dv/du over the points [i0, i1).
+bool ols_slope(const double* mom, int i0, int i1, double& b) {
+  const double n = i1 - i0;
+  if (n < 3) return false;
+  const double* a = mom + 5 * i0;
+  const double* c = mom + 5 * i1;
+  const double su = c[0] - a[0], sv = c[1] - a[1], suu = c[2] - a[2], suv = c[3] - a[3];
+  const double cuu = suu - su * su / n;
+  if (cuu <= 1e-9) return false;
+  b = (suv - su * sv / n) / cuu;
+  return true;
+}
+
+struct Candidates {
+  int k[kMaxCandidates];
+  double turn[kMaxCandidates];
+  int n = 0;
+  double most_negative = 0;  // the strongest turn the other way (an outside corner), rad
+
+  // Adds index k with turn t: merged with a candidate within `near` points (the stronger
+  // stays), else kept if there is room or it beats the weakest.
+  void add(int idx, double t, int near) {
+    for (int j = 0; j < n; ++j) {
+      if (std::abs(k[j] - idx) <= near) {
+        if (t > turn[j]) {
+          k[j] = idx;
+          turn[j] = t;
+        }
+        return;
+      }
+    }
+    if (n < kMaxCandidates) {
+      k[n] = idx;
+      turn[n++] = t;
+      return;
+    }
+    int w = 0;
+    for (int j = 1; j < n; ++j) w = turn[j] < turn[w] ? j : w;
+    if (t > turn[w]) {
+      k[w] = idx;
+      turn[w] = t;
+    }
+  }
+};
+
+// The turn of the stripe at point k (between k - 1 and k) at window w: the angle of the
+// least-squares line of the w points before minus that of the w points after (positive: an
+// inside corner, the stripe turning toward smaller v); false when a side has too few points
+// or spans a long hole.
+bool turn_at(const Pts& P, const double* mom, int k, int w, double& t) {
+  const int a = std::max(0, k - w), b = std::min(P.n, k + w);
+  const int need = std::max(8, w / 2);
+  if (k - a < need || b - k < need) return false;
+  if (P.u[k - 1] - P.u[a] > 3.0 * w || P.u[b - 1] - P.u[k] > 3.0 * w) return false;
+  double bl = 0, br = 0;
+  if (!ols_slope(mom, a, k, bl) || !ols_slope(mom, k, b, br)) return false;
+  t = std::atan(bl) - std::atan(br);
+  return true;
+}
+
+// Every place the stripe turns toward the deeper side by at least min_turn (local maxima of
+// the turn at two scales), and every step in it (a jump between neighbours) where the two
+// sides turn that way. tmp: n doubles of scratch.
+void find_candidates(const Pts& P, const double* mom, const FeatureParams& p, double min_turn,
+                     double* tmp, Candidates& c) {
+  for (const int w : kScales) {
+    for (int k = 0; k < P.n; ++k) {
+      double t = 0;
+      tmp[k] = turn_at(P, mom, k, w, t) ? t : 0.0;
+      c.most_negative = std::min(c.most_negative, tmp[k]);
+    }
+    const int half = std::max(4, w / 2);
+    for (int k = 1; k < P.n; ++k) {
+      if (tmp[k] < min_turn) continue;
+      bool peak = true;
+      for (int j = std::max(0, k - half); j < std::min(P.n, k + half + 1) && peak; ++j) {
+        peak = tmp[j] < tmp[k] || (tmp[j] == tmp[k] && j >= k);
+      }
+      if (peak) c.add(k, tmp[k], half);
+    }
+  }
+  // Steps: a jump between neighbours no higher than the template's root step.
+  for (int k = 1; k < P.n; ++k) {
+    const double du = P.u[k] - P.u[k - 1], dv = std::abs(P.v[k] - P.v[k - 1]);
+    if (dv <= D(p.jump_tol_px) + D(p.jump_slope) * du || dv > D(p.fillet_max_step_px)) continue;
+    double t = 0;
+    if (turn_at(P, mom, k, kScales[0], t) && t >= min_turn) c.add(k, t, 2);
+  }
+}
+
+struct Corner {
+  Line L, R;
+  Vec2 p0 = Vec2::Zero();
+  bool stepped = false;
+  double turn_deg = 0, leg_l = 0, leg_r = 0, local = 0, round_px = 0, score = 0;
+  const char* reason = "";
+};
+
+// The extent of a leg's stripe: from index i0 (inside the leg's fit window) walking in
+// direction dir (+1 toward larger u), the u of the last point the leg explains before
+// kLegBreak unexplained points in a row or a hole wider than max_hole columns.
+template <class Explained>
+double leg_end(const Pts& P, int i0, int dir, double max_hole, Explained explained) {
+  double last = P.u[i0];
+  int miss = 0;
+  for (int i = i0; i >= 0 && i < P.n; i += dir) {
+    if (std::abs(P.u[i] - last) > max_hole + miss) break;
+    if (explained(i)) {
+      last = P.u[i];
+      miss = 0;
+    } else if (++miss >= kLegBreak) {
+      break;
+    }
+  }
+  return last;
+}
+
+// The index of the first point with u >= x (P.n when none).
+int first_at(const Pts& P, double x) {
+  int lo = 0, hi = P.n;
+  while (lo < hi) {
+    const int mid = (lo + hi) / 2;
+    if (P.u[mid] < x) lo = mid + 1; else hi = mid;
+  }
+  return lo;
+}
+
+// Refines and scores candidate k (the corner between points k - 1 and k).
+Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* fv, std::uint8_t* m) {
+  Corner c;
+  const double tol = D(p.inlier_tol_px), W = p.local_fit_px, cm = D(p.corner_margin_px);
+  const int min_pts = std::max(3, p.min_points_per_line);
+  const double min_turn = D(p.min_angle_between_lines_deg) * kDeg;
+  const double etol = D(p.explain_tol_px);
+  auto explain_tol = [&](double du) { return etol + kBendPerPx * du; };
+  const double uk = 0.5 * (P.u[k - 1] + P.u[k]);
+  // Rough legs next to the candidate; the margin left out at the corner grows until both
+  // legs are straight there (a rounded or flat-bottomed root).
+  const double margins[3] = {cm, 4 * cm, 12 * cm};
+  auto all = [](int) { return true; };
+  bool straight = false;
+  double margin = cm;
+  for (const double mg : margins) {
+    if (!fit_window(P, uk - mg - W, uk - mg, true, min_pts, all, fu, fv, m, tol, c.L) ||
+        !fit_window(P, uk + mg, uk + mg + W, false, min_pts, all, fu, fv, m, tol, c.R)) {
+      continue;
+    }
+    margin = mg;
+    if (c.L.inlier_share() >= 0.8 && c.R.inlier_share() >= 0.8) {
+      straight = true;
+      break;
+    }
+  }
+  if (!c.L.ok || !c.R.ok || c.L.n < min_pts || c.R.n < min_pts) {
+    c.reason = "too few points";
+    return c;
+  }
+  if (!straight) {
+    c.reason = "legs not straight";
+    return c;
+  }
+  for (int pass = 0; pass < 2; ++pass) {
+    const double turn = c.L.angle() - c.R.angle();
+    c.turn_deg = turn / kDeg;
+    if (turn < min_turn) {
+      c.reason = turn < -min_turn ? "not an inside corner" : "lines nearly parallel";
+      return c;
+    }
+    if (c.turn_deg > D(p.fillet_max_angle_deg)) {
+      c.reason = "legs fold back";
+      return c;
+    }
+    Vec2 x;
+    if (!cross(c.L, c.R, x, min_turn)) {
+      c.reason = "lines nearly parallel";
+      return c;
+    }
+    // Each leg's stripe: where it ends at the corner and how far it reaches outward.
+    const Line L = c.L, R = c.R;
+    auto by_l = [&](int i) { return L.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
+    auto by_r = [&](int i) { return R.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
+    const int il = std::max(0, std::min(P.n - 1, first_at(P, std::min(uk, x.x()) - margin - 0.5 * W)));
+    const int ir = std::max(0, std::min(P.n - 1, first_at(P, std::max(uk, x.x()) + margin + 0.5 * W)));
+    const double hole = D(p.fillet_max_round_px);
+    const double l_end = leg_end(P, il, +1, hole, by_l), l_far = leg_end(P, il, -1, hole, by_l);
+    const double r_start = leg_end(P, ir, -1, hole, by_r), r_far = leg_end(P, ir, +1, hole, by_r);
+    // A clean corner: the legs' stripes end at the intersection (each explains the other's
+    // first few points, where the two lines are still close); a step at the root: one leg's
+    // stripe runs on past the intersection and ends at a jump to the other.
+    const double overlap = etol / std::max(0.05, std::sin(turn)) + 4;
+    c.stepped = l_end > x.x() + overlap || r_start < x.x() - overlap;
+    double ul = l_end, ur = r_start;
+    if (c.stepped) {
+      if (r_start - l_end > D(p.edge_zone_px) || r_start < l_end - 2 * overlap) {
+        c.reason = "corner not seen";
+        return c;
+      }
+      const Vec2 el(l_end, L.v(l_end)), er(r_start, R.v(r_start));
+      if (std::abs(el.y() - er.y()) > D(p.fillet_max_step_px)) {
+        c.reason = "step at the root too high";
+        return c;
+      }
+      c.p0 = el.y() >= er.y() ? el : er;  // the deeper end: the root
+      c.round_px = 0;
+    } else {
+      // No long hole across the corner (not a corner extrapolated over missing stripe).
+      const int j = first_at(P, x.x());
+      const double before = j > 0 ? P.u[j - 1] : -1e9, after = j < P.n ? P.u[j] : 1e9;
+      if (after - before > D(p.edge_zone_px)) {
+        c.reason = "corner not seen";
+        return c;
+      }
+      c.p0 = x;
+      ul = std::min(l_end, x.x());
+      ur = std::max(r_start, x.x());
+      c.round_px = std::max(0.0, r_start - l_end);
+      if (c.round_px > D(p.fillet_max_round_px)) {
+        c.reason = "root too wide";
+        return c;
+      }
+    }
+    c.leg_l = ul - l_far;
+    c.leg_r = r_far - ur;
+    if (pass == 1) break;
+    // Refit both legs on windows next to the corner (the rough ones were placed around the
+    // candidate), on the points near the rough legs.
+    const double a = c.stepped ? l_end : c.p0.x(), b = c.stepped ? r_start : c.p0.x();
+    const bool ok =
+        fit_window(P, a - margin - W, a - margin, true, min_pts,
+                   [&](int i) { return L.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, c.L) &&
+        fit_window(P, b + margin, b + margin + W, false, min_pts,
+                   [&](int i) { return R.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, c.R);
+    if (!ok) {
+      c.reason = "too few points";
+      return c;
+    }
+  }
+  if (c.L.rms > D(p.max_line_rms_px) || c.R.rms > D(p.max_line_rms_px)) {
+    c.reason = "residual too large";
+    return c;
+  }
+  if (std::min(c.leg_l, c.leg_r) < D(p.fillet_min_leg_px)) {
+    c.reason = "legs too short";
+    return c;
+  }
+  // The points next to the corner: on a leg, or in a rounded root between the legs' ends
+  // (inside the corner: not deeper than the legs).
+  const double x0 = c.p0.x();
+  const double round_a = x0 - (c.stepped ? 0 : 0.5 * c.round_px) - 1, round_b = x0 + (c.stepped ? 0 : 0.5 * c.round_px) + 1;
+  auto explained_at = [&](int i) {
+    const double u = P.u[i], v = P.v[i];
+    const Line& l = u <= x0 ? c.L : c.R;
+    if (l.dist(u, v) <= explain_tol(std::abs(u - x0))) return true;
+    if (c.stepped && std::abs(u - x0) <= 3) return true;  // the step's blurred columns
+    return u >= round_a && u <= round_b && c.L.depth(u, v) <= etol && c.R.depth(u, v) <= etol;
+  };
+  c.local = share_in(P, x0 - W - 0.5 * c.round_px, x0 + W + 0.5 * c.round_px, explained_at);
+  if (c.local < 0.6) {
+    c.reason = "stray points at the joint";
+    return c;
+  }
+  const double min_ang = D(p.min_angle_between_lines_deg);
+  const double c_ang = clamp01((c.turn_deg - min_ang) / std::max(1e-6, D(p.fillet_full_angle_deg) - min_ang));
+  const double c_sup = clamp01(std::min(c.leg_l, c.leg_r) / (2.0 * std::max(1.0, D(p.fillet_min_leg_px))));
+  const double c_rms = clamp01(1.0 - std::max(c.L.rms, c.R.rms) / std::max(1e-6, D(p.max_line_rms_px)));
+  const double c_loc = clamp01((c.local - 0.6) / 0.35);
+  const double c_round = clamp01(1.0 - c.round_px / (2.0 * std::max(1.0, D(p.fillet_max_round_px))));
+  c.score = (0.5 + 0.5 * c_ang) * c_sup * std::sqrt(c_rms) * (0.5 + 0.5 * c_loc) *
+            (c.stepped ? 0.8 : 1.0) * c_round;
+  c.reason = "";
+  return c;
+}
+
+// Mirrors a line or a point of the -v mounting back into the image.
+Line mirrored(Line l) {
+  l.a = -l.a;
+  l.b = -l.b;
+  return l;
+}
+
+}  // namespace
+
 bool FeatureExtractor::fillet(int n, JointFeatures& out) {
-  const Pts P{su_.data(), sv_.data(), n};
-  auto explain_tol = [&](double du) { return D(p_.explain_tol_px) + kBendPerPx * du; };
-  const double tol = D(p_.inlier_tol_px);
   const int min_pts = std::max(3, p_.min_points_per_line);
   if (n < 2 * min_pts + 1) {
     out.reason = "too few points";
     return false;
   }
-  double* fu = fu_.data();
-  double* fv = fv_.data();
-  std::uint8_t* m = flag_.data();
-  const int k = best_split(P, mom_.data(), min_pts);
-  Line L, R;
-  if (k < 0 || !fit_where(P, [&](int i) { return i < k; }, fu, fv, m, tol, L, kRoughCap) ||
-      !fit_where(P, [&](int i) { return i >= k; }, fu, fv, m, tol, R, kRoughCap) ||
-      L.n < std::min(min_pts, kRoughCap / 2) || R.n < std::min(min_pts, kRoughCap / 2)) {
-    out.reason = "too few points";
-    return false;
-  }
-  const double min_rad = D(p_.min_angle_between_lines_deg) * kDeg;
-  const double W = p_.local_fit_px, cm = D(p_.corner_margin_px);
-  // The rough lines span whole plates: far from the corner, where the local lines are
-  // extrapolated over hundreds of columns, a plate's points are explained by its rough line.
-  const Line L0 = L, R0 = R;
-  Vec2 p0;
-  for (int pass = 0; pass < 2; ++pass) {
-    out.lines.set("left", to_fitted(L));
-    out.lines.set("right", to_fitted(R));
-    if (!cross(L, R, p0, min_rad)) {
-      out.reason = "lines nearly parallel";
-      return false;
+  const double min_turn = D(p_.min_angle_between_lines_deg) * kDeg;
+  const int fixed = deeper_sign();
+  Corner best, second;
+  int best_dir = 0;
+  bool have_best = false, have_second = false;
+  const char* first_reason = "";
+  double first_turn = -1;
+  double most_negative = 0;
+  int scored = 0;
+  for (const int dir : {1, -1}) {
+    if (fixed != 0 && dir != fixed) continue;
+    const double* v = sv_.data();
+    if (dir < 0) {
+      for (int i = 0; i < n; ++i) alt_v_[at(i)] = -sv_[at(i)];
+      v = alt_v_.data();
     }
-    // Inside corner: going right, the stripe turns up (the left line is the steeper downward).
-    if (L.angle() - R.angle() < min_rad) {
-      out.reason = "not an inside corner";
-      return false;
+    const Pts P{su_.data(), v, n};
+    prefix_moments(P, mom_.data());
+    Candidates cand;
+    find_candidates(P, mom_.data(), p_, min_turn, fu_.data(), cand);
+    most_negative = std::min(most_negative, cand.most_negative);
+    for (int j = 0; j < cand.n; ++j) {
+      Corner c = refine(P, cand.k[j], p_, fu_.data(), fv_.data(), flag_.data());
+      if (c.reason[0] != '\0') {
+        if (cand.turn[j] > first_turn) {
+          first_turn = cand.turn[j];
+          first_reason = c.reason;
+        }
+        continue;
+      }
+      if (dir < 0) {
+        c.L = mirrored(c.L);
+        c.R = mirrored(c.R);
+        c.p0.y() = -c.p0.y();
+      }
+      // The same corner found from two candidates counts once.
+      if (have_best && (c.p0 - best.p0).norm() <= 10) {
+        if (c.score > best.score) {
+          best = c;
+          best_dir = dir;
+        }
+        continue;
+      }
+      if (have_second && (c.p0 - second.p0).norm() <= 10) {
+        if (c.score > second.score) second = c;
+        continue;
+      }
+      ++scored;
+      if (!have_best || c.score > best.score) {
+        if (have_best) {
+          second = best;
+          have_second = true;
+        }
+        best = c;
+        best_dir = dir;
+        have_best = true;
+      } else if (!have_second || c.score > second.score) {
+        second = c;
+        have_second = true;
+      }
     }
-    if (pass == 1) break;
-    const Line rl = L, rr = R;
-    const double u0 = p0.x();
-    const bool ok =
-        fit_window(P, u0 - cm - W, u0 - cm, true, min_pts,
-                   [&](int i) { return rl.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, L) &&
-        fit_window(P, u0 + cm, u0 + cm + W, false, min_pts,
-                   [&](int i) { return rr.dist(P.u[i], P.v[i]) <= 3 * tol; }, fu, fv, m, tol, R);
-    if (!ok) {
-      out.reason = "too few points";
-      return false;
+  }
+  out.candidates = scored;
+  if (have_second) {
+    out.runner_up_px = second.p0;
+    out.runner_up_score = second.score;
+  }
+  if (!have_best) {
+    if (first_reason[0] != '\0') {
+      out.reason = first_reason;
+    } else {
+      out.reason = most_negative < -min_turn ? "not an inside corner" : "lines nearly parallel";
     }
-  }
-  if (L.rms > D(p_.max_line_rms_px) || R.rms > D(p_.max_line_rms_px)) {
-    out.reason = "residual too large";
     return false;
   }
-  // The corner must lie where the data turns: each line has support on its own side, and
-  // some of it close to the corner (not a corner extrapolated across a long hole).
-  if (L.umax > p0.x() + 2 || R.umin < p0.x() - 2) {
-    out.reason = "corner not between the lines";
+  out.deeper = best_dir;
+  out.lines.set("left", to_fitted(best.L));
+  out.lines.set("right", to_fitted(best.R));
+  if (have_second && best.score - second.score < D(p_.min_score_margin)) {
+    out.reason = "ambiguous: two corners score alike";
     return false;
   }
-  double before = -1e9, after = 1e9;
-  for (int i = 0; i < n; ++i) {
-    if (P.u[i] <= p0.x()) before = P.u[i];
-    if (P.u[i] > p0.x()) {
-      after = P.u[i];
-      break;
-    }
-  }
-  if (after - before > D(p_.edge_zone_px)) {
-    out.reason = "corner not seen";
-    return false;
-  }
-  auto explained_at = [&](int i) {
-    const Line& l = P.u[i] <= p0.x() ? L : R;
-    return l.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - p0.x()));
-  };
-  auto explained_far = [&](int i) {
-    const Line& l0 = P.u[i] <= p0.x() ? L0 : R0;
-    return explained_at(i) || l0.dist(P.u[i], P.v[i]) <= D(p_.explain_tol_px);
-  };
-  const double share = share_in(P, -1e9, 1e9, explained_far);
-  const double local = share_in(P, p0.x() - W, p0.x() + W, explained_at);
-  if (share < D(p_.min_explained)) {
-    out.reason = "shape does not fit";
-    return false;
-  }
-  if (local < D(p_.min_explained_local)) {
-    out.reason = "stray points at the joint";
-    return false;
-  }
+  const Vec2 p0 = best.p0;
   const double d = D(p_.p12_distance_px);
   out.points.set("p0", p0);
-  out.points.set("p1", p0 - d * L.dir());
-  out.points.set("p2", p0 + d * R.dir());
+  out.points.set("p1", p0 - d * best.L.dir());
+  out.points.set("p2", p0 + d * best.R.dir());
   out.seam_px = p0;
-  const Line* lines[2] = {&L, &R};
-  const int mins[2] = {min_pts, min_pts};
-  const double ang = (L.angle() - R.angle()) / kDeg;
-  const double c_ang = clamp01((ang - D(p_.min_angle_between_lines_deg)) /
-                               std::max(1e-6, static_cast<double>(p_.min_angle_between_lines_deg)));
-  out.confidence = fit_confidence(lines, 2, mins, p_, share) * (0.5 + 0.5 * c_ang);
+  out.confidence = best.score;
   return true;
 }
-
-// ---------------------------------------------------------------------------------------
-// lap: the top sheet's edge on the lower plate: two nearly parallel lines with a step.
 
 }  // namespace seamtrack::extract

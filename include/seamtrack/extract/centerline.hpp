@@ -36,6 +36,22 @@ enum class ColumnState : std::uint8_t {
                // (noise, a torn transfer) or an all-white frame; not searched / withheld
 };
 
+/// The state's name as in the enum (for CSV and logs).
+constexpr const char* to_string(ColumnState s) {
+  switch (s) {
+    case ColumnState::ok: return "ok";
+    case ColumnState::none: return "none";
+    case ColumnState::weak: return "weak";
+    case ColumnState::too_wide: return "too_wide";
+    case ColumnState::prior: return "prior";
+    case ColumnState::jump: return "jump";
+    case ColumnState::short_run: return "short_run";
+    case ColumnState::ambiguous: return "ambiguous";
+    case ColumnState::corrupt: return "corrupt";
+  }
+  return "?";
+}
+
 struct CenterLineParams {
   CenterMethod method = CenterMethod::barycentre;
   // Stripe appearance.
@@ -116,6 +132,7 @@ class CenterLineExtractor {
   void find_candidates(const GrayView& img);
   bool best_path();
   int best_chain(int g0, int g1, float& score);
+  void extend_path();
   void path_to_columns();
   void measure_columns(const GrayView& img, CenterLine& out);
   bool steger_refine(const GrayView& img, int u, float& v) const;

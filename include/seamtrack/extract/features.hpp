@@ -56,6 +56,14 @@ struct JointFeatures {
   /// v_groove: f1 f2 f3 f4; fillet, butt: left right; lap: upper lower (+ face when seen).
   NamedPoints<FittedLine, kMaxLines> lines;
   double confidence = 0;       // 0..1: how well the line model fits (residuals, coverage, angles)
+  /// The models that search and choose (fillet): how many distinct candidates were scored,
+  /// and the best one that was not chosen (its seam point and score; candidates == 1: none).
+  /// Filled whether or not the frame is valid (debugging, `seamtrack extract`).
+  int candidates = 0;
+  Vec2 runner_up_px = Vec2::Zero();
+  double runner_up_score = 0;
+  /// Which image direction was taken as deeper (+1: larger v, -1: smaller v; 0: not decided).
+  int deeper = 0;
   /// Lengths (px, along the stripe) of the stripe's continuous segments, left to right:
   /// they change near the seam's start and end (MULTI Fig. 5, 11). A segment ends at more
   /// than segment_gap_px missing columns or at a jump; removed jumping points are bridged.
@@ -94,6 +102,21 @@ struct FeatureParams {
   float corner_margin_px = 5;
   // fillet / lap / butt.
   float p12_distance_px = 50;  // p1, p2 this far (along the stripe) from p0
+  /// Which image direction is deeper (farther from the sensor): +1 larger v (the reference
+  /// mounting), -1 smaller v (a sensor mounted the other way up), 0 from the sensor model
+  /// when one is set, else both are tried and the better joint wins (fillet).
+  int deeper = 0;
+  // fillet: the template. The corner is searched among every place where the stripe turns
+  // (and every step in it), each candidate scored, the best taken when it beats the runner-up.
+  float fillet_min_leg_px = 80;     // each leg explained over at least this many columns
+  float fillet_max_angle_deg = 170; // the legs turn by at most this much
+  float fillet_full_angle_deg = 20; // a turn this large scores fully (smaller: less)
+  float fillet_max_step_px = 45;    // a step at the root (one leg's stripe ending nearer than
+                                    // the other's) up to this high: the root is the deeper end
+  float fillet_max_round_px = 200;  // a rounded / flat root bridged between the legs up to
+                                    // this many columns (its points inside the corner)
+  float min_score_margin = 0.1f;    // the best candidate's score beats the runner-up's by this
+  float min_candidate_score = 0.3f; // (butt, searched) and scores at least this
   // lap: the step between the two segments, the hidden edge face.
   float lap_min_step_px = 3;       // smaller steps are no lap joint
   float lap_max_angle_deg = 6;     // the upper and lower lines are nearly parallel
@@ -112,6 +135,10 @@ struct FeatureParams {
   float butt_gap_px = 0;           // expected gap width (px), 0 = unknown; a gap that shows
                                    // as a hole (no points in it) is only accepted with it
   float butt_gap_tolerance_px = 4;
+  // butt, searched (real stripes; used when the gap model finds no single clean gap): one
+  // dip or one hi-lo step between two level plates.
+  float butt_min_step_px = 2.5f;   // a step between the plates this high is a hi-lo ...
+  float butt_max_hilo_px = 10;     // ... up to this high (higher: two surfaces, not a butt)
   // Validity.
   float max_line_rms_px = 1.5f;
   int min_points_per_line = 15;
@@ -156,10 +183,12 @@ class FeatureExtractor {
   void segments(int n, JointFeatures& out) const;
   bool v_groove(int n, JointFeatures& out);
   bool fillet(int n, JointFeatures& out);
+  int deeper_sign() const;  // +1 / -1 from the sensor model or params; 0: try both
   bool lap(int n, JointFeatures& out);
   bool butt(int n, JointFeatures& out);
 
   bool butt_image(int n, JointFeatures& out);
+  bool butt_search(int n, JointFeatures& out);
   bool face_foot(double plate_uc, double plate_a, double plate_b, const Vec2& q, Vec2& out) const;
   bool midpoint(const Vec2& a, const Vec2& b, Vec2& out) const;
   Vec3 metric_dir(double uc, double a, double b, double u) const;
@@ -177,6 +206,7 @@ class FeatureExtractor {
   std::vector<std::uint8_t> flag_;  // per point / per fit input
   std::vector<int> run_b_, run_e_, run_prev_, run_next_;  // runs (cleaning)
   std::vector<double> mom_;         // prefix moments (split search), 5 per point
+  std::vector<double> alt_v_;       // the points' v mirrored (-v): the other mounting
 };
 
 }  // namespace seamtrack::extract

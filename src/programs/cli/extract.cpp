@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -19,7 +20,7 @@ namespace seamtrack::cli {
 namespace {
 
 struct Args {
-  std::string joint, config, draw, method = "barycentre";
+  std::string joint, config, draw, line_csv, method = "barycentre";
   bool sequence = false;
   std::vector<std::string> images;
 };
@@ -62,6 +63,23 @@ bool read_gray(const std::string& file, cv::Mat& out, std::string& why) {
   }
   if (!out.isContinuous()) out = out.clone();
   return true;
+}
+
+// One row per column: u, v (sub-pixel, empty when no stripe), the column's state, its peak
+// gray and the stripe's width there.
+bool write_line_csv(const std::string& dir, const std::string& file, const extract::CenterLine& line) {
+  const std::string out = (std::filesystem::path(dir) / std::filesystem::path(file).stem()).string() + ".csv";
+  std::ofstream f(out);
+  if (!f) return false;
+  f << "u,v,state,peak,width_px\n";
+  for (int u = 0; u < line.width; ++u) {
+    const auto i = static_cast<std::size_t>(u);
+    const bool ok = line.state[i] == extract::ColumnState::ok;
+    f << u << ',';
+    if (line.state[i] != extract::ColumnState::none) f << line.v[i];
+    f << ',' << extract::to_string(line.state[i]) << ',' << line.peak[i] << ',' << (ok ? line.stripe_width[i] : 0.f) << '\n';
+  }
+  return static_cast<bool>(f);
 }
 
 void draw(const std::string& dir, const std::string& file, const cv::Mat& gray, const extract::ExtractResult& r) {
@@ -128,6 +146,14 @@ int run(const Args& a) {
     std::cerr << "seamtrack extract: --method: unknown method '" << a.method << "' (expected barycentre or steger)\n";
     return kBadInput;
   }
+  if (!a.line_csv.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.line_csv, ec);
+    if (ec) {
+      std::cerr << "seamtrack extract: --line-csv " << a.line_csv << ": " << ec.message() << '\n';
+      return kFailed;
+    }
+  }
   if (!a.draw.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(a.draw, ec);
@@ -180,6 +206,11 @@ int run(const Args& a) {
       }
     }
     j["confidence"] = r.features.confidence;
+    j["candidates"] = r.features.candidates;
+    if (r.features.candidates > 1) {
+      j["runner_up"] = {{"seam_px", px(r.features.runner_up_px)}, {"score", r.features.runner_up_score}};
+    }
+    if (r.features.deeper != 0) j["deeper"] = r.features.deeper > 0 ? "+v" : "-v";
     nlohmann::json segs = nlohmann::json::array();
     for (int i = 0; i < r.features.segment_count; ++i) segs.push_back(r.features.segment_length_px[static_cast<std::size_t>(i)]);
     j["segments_px"] = segs;
@@ -187,6 +218,10 @@ int run(const Args& a) {
     j["time_ms"] = std::chrono::duration<double, std::milli>(t1 - t0).count();
     std::cout << j.dump() << std::endl;
     if (!a.draw.empty()) draw(a.draw, file, gray, r);
+    if (!a.line_csv.empty() && !write_line_csv(a.line_csv, file, *r.line)) {
+      std::cerr << "seamtrack extract: --line-csv " << a.line_csv << ": cannot write\n";
+      return kFailed;
+    }
   }
   return unreadable == 0 ? kOk : kFailed;
 }
@@ -200,6 +235,10 @@ Run add_extract(CLI::App& app) {
   sub->add_option("--config,-c", a->config, "Cell config: adds the seam point in the camera frame (seam_cam_mm)")
       ->type_name("CELL");
   sub->add_option("--draw", a->draw, "Write each image with the stripe, lines and points drawn over it")->type_name("DIR");
+  sub->add_option("--line-csv", a->line_csv,
+                  "Write each image's centre line as CSV (u, v, state, peak, width per column): "
+                  "why a stretch of stripe was left out")
+      ->type_name("DIR");
   sub->add_flag("--sequence", a->sequence, "Treat the images as consecutive frames (ROI tracking and Kalman)");
   sub->add_option("--method", a->method, "Centre-line method: barycentre | steger")->capture_default_str();
   sub->add_option("IMAGE", a->images, "Images (8-bit mono; colour is converted)")->required();
