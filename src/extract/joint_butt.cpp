@@ -445,7 +445,9 @@ bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
         c.L = L;
         c.R = R;
         if (std::abs(off) <= D(p_.butt_max_mismatch_px)) {
-          // A dip: interior points deeper than both plates.
+          // A dip: interior points deeper than both plates. Only with the frame, whose lit
+          // wall tells a gap from a shifted stretch of stripe (checked below).
+          if (img_.empty()) continue;
           double maxd = 0;
           for (int i = a1; i < b0; ++i) maxd = std::max(maxd, P.v[i] - std::max(L.v(P.u[i]), R.v(P.u[i])));
           if (maxd < min_depth) continue;
@@ -454,6 +456,50 @@ bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
           while (il + 1 < b0 && L.depth(P.u[il + 1], P.v[il + 1]) <= tol) ++il;
           while (ir - 1 > il && R.depth(P.u[ir - 1], P.v[ir - 1]) <= tol) --ir;
           if (ir - il < 2) continue;
+          // One valley: the depth grows to its deepest point and shrinks after it (a shifted
+          // stretch or a spike next to the gap makes a second one).
+          {
+            int ideep = il + 1;
+            auto depth = [&](int i) { return P.v[i] - 0.5 * (L.v(P.u[i]) + R.v(P.u[i])); };
+            for (int i = il + 1; i < ir; ++i) ideep = depth(i) > depth(ideep) ? i : ideep;
+            bool one = true;
+            double lo = -1e9;
+            for (int i = il + 1; i <= ideep && one; ++i) {
+              one = depth(i) >= lo - tol;
+              lo = std::max(lo, depth(i));
+            }
+            lo = -1e9;
+            for (int i = ir - 1; i >= ideep && one; --i) {
+              one = depth(i) >= lo - tol;
+              lo = std::max(lo, depth(i));
+            }
+            if (!one) continue;
+          }
+          // The wall: where the centre line jumps between the dip and a plate, the image is
+          // lit all the way (a gap's wall); a shifted stretch or a reflection leaves it dark.
+          {
+            bool lit = true;
+            for (int i = il; i < ir && lit; ++i) {
+              const double dv = std::abs(P.v[i + 1] - P.v[i]);
+              if (dv <= D(p_.jump_tol_px) + D(p_.jump_slope) * (P.u[i + 1] - P.u[i])) continue;
+              const double pk = 0.5 * (static_cast<double>(line_->peak[at(static_cast<int>(std::lround(su_[at(i)])))]) +
+                                       static_cast<double>(line_->peak[at(static_cast<int>(std::lround(su_[at(i + 1)])))]));
+              const int steps = static_cast<int>(std::ceil(dv)) + 1;
+              for (int s = 0; s <= steps && lit; ++s) {
+                const double t = static_cast<double>(s) / steps;
+                const int uu = static_cast<int>(std::lround(su_[at(i)] + t * (su_[at(i + 1)] - su_[at(i)])));
+                const int vv = static_cast<int>(std::lround(sv_[at(i)] + t * (sv_[at(i + 1)] - sv_[at(i)])));
+                if (uu < 0 || vv < 0 || uu >= img_.width || vv >= img_.height) { lit = false; break; }
+                int mx = 0;
+                for (int du = -2; du <= 2; ++du) {
+                  const int x = std::clamp(uu + du, 0, img_.width - 1);
+                  mx = std::max(mx, static_cast<int>(img_.at(x, vv)));
+                }
+                lit = mx >= 0.3 * pk;
+              }
+            }
+            if (!lit) continue;
+          }
           const double ul = P.u[il] + 0.5, ur = P.u[ir] - 0.5;
           if (ur - ul < D(p_.butt_min_gap_px) - 1 || ur - ul > D(p_.butt_max_gap_px)) continue;
           c.el = Vec2(ul, L.v(ul));
@@ -514,6 +560,38 @@ bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
   }
   if (second.score > 0 && std::abs(second.p0.x() - best.p0.x()) <= 30) second = ButtCand{};
   if (best.score < D(p_.min_candidate_score)) return false;
+  // The one feature: every other point lies on a plate (a spike, a shifted stretch or a second
+  // dip anywhere else makes the frame one this search cannot answer), and the feature itself
+  // is seen (not a hole).
+  {
+    const Pts P{su_.data(), sv_.data(), n};
+    const double etol = D(p_.explain_tol_px);
+    const Line& L = best.L;
+    const Line& R = best.R;
+    const double ua = best.el.x(), ub = best.er.x();
+    // Far from the feature a plate may bend (real plates, the lens): each side's robust line
+    // over all its points explains what the local line no longer does.
+    Line FL, FR;
+    const double tol_far = std::max(tol, 2.0);
+    const bool fl = fit_where(P, [&](int i) { return P.u[i] < ua; }, fu_.data(), fv_.data(), flag_.data(), tol_far, FL, kRoughCap);
+    const bool fr = fit_where(P, [&](int i) { return P.u[i] > ub; }, fu_.data(), fv_.data(), flag_.data(), tol_far, FR, kRoughCap);
+    auto on_plates = [&](int i) {
+      const double u = P.u[i];
+      if (u > ua - 1 && u < ub + 1) return true;
+      const Line& l = u <= ua ? L : R;
+      if (l.dist(u, P.v[i]) <= etol + kBendPerPx * std::max(ua - u, u - ub)) return true;
+      const bool far_ok = u <= ua ? fl : fr;
+      return far_ok && (u <= ua ? FL : FR).dist(u, P.v[i]) <= etol + 0.5 * kBendPerPx * std::max(ua - u, u - ub);
+    };
+    if (share_in(P, -1e9, 1e9, on_plates) < 0.97) {
+      out.reason = out.reason[0] != '\0' ? out.reason : "gap not clean";
+      return false;
+    }
+    if (!best.step && coverage(P, ua, ub) < 0.5) {
+      out.reason = "gap not seen";
+      return false;
+    }
+  }
   out.candidates = second.score > 0 ? 2 : 1;
   out.runner_up_px = second.p0;
   out.runner_up_score = second.score;

@@ -151,7 +151,8 @@ int first_at(const Pts& P, double x) {
 }
 
 // Refines and scores candidate k (the corner between points k - 1 and k).
-Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* fv, std::uint8_t* m) {
+Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, double* fu, double* fv,
+              std::uint8_t* m) {
   Corner c;
   const double tol = D(p.inlier_tol_px), W = p.local_fit_px, cm = D(p.corner_margin_px);
   const int min_pts = std::max(3, p.min_points_per_line);
@@ -216,6 +217,12 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* f
     c.stepped = l_end > x.x() + overlap || r_start < x.x() - overlap;
     double ul = l_end, ur = r_start;
     if (c.stepped) {
+      // From the centre line alone a step at the root is the same shape as a stretch of
+      // stripe shifted next to the corner (a reflection, spatter): only read with the frame.
+      if (!have_frame) {
+        c.reason = "step at the root (needs the frame)";
+        return c;
+      }
       if (r_start - l_end > D(p.edge_zone_px) || r_start < l_end - 2 * overlap) {
         c.reason = "corner not seen";
         return c;
@@ -246,6 +253,15 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* f
     }
     c.leg_l = ul - l_far;
     c.leg_r = r_far - ur;
+    // A fillet's legs are the plates: a leg whose stripe goes on past its far end (it turns
+    // there) is a bevel, and two of them make a groove, not a corner.
+    const int jl = first_at(P, l_far) - 1, jr = first_at(P, r_far + 1);
+    const bool turns_l = jl >= kLegBreak && P.u[jl] > l_far - D(p.edge_zone_px);
+    const bool turns_r = P.n - jr >= kLegBreak && P.u[jr] < r_far + D(p.edge_zone_px);
+    if (turns_l && turns_r) {
+      c.reason = "a groove, not a corner";
+      return c;
+    }
     if (pass == 1) break;
     // Refit both legs on windows next to the corner (the rough ones were placed around the
     // candidate), on the points near the rough legs.
@@ -280,7 +296,7 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* f
     return u >= round_a && u <= round_b && c.L.depth(u, v) <= etol && c.R.depth(u, v) <= etol;
   };
   c.local = share_in(P, x0 - W - 0.5 * c.round_px, x0 + W + 0.5 * c.round_px, explained_at);
-  if (c.local < 0.6) {
+  if (c.local < D(p.min_explained_local)) {
     c.reason = "stray points at the joint";
     return c;
   }
@@ -288,7 +304,7 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, double* fu, double* f
   const double c_ang = clamp01((c.turn_deg - min_ang) / std::max(1e-6, D(p.fillet_full_angle_deg) - min_ang));
   const double c_sup = clamp01(std::min(c.leg_l, c.leg_r) / (2.0 * std::max(1.0, D(p.fillet_min_leg_px))));
   const double c_rms = clamp01(1.0 - std::max(c.L.rms, c.R.rms) / std::max(1e-6, D(p.max_line_rms_px)));
-  const double c_loc = clamp01((c.local - 0.6) / 0.35);
+  const double c_loc = clamp01((c.local - D(p.min_explained_local)) / std::max(1e-6, 1.0 - D(p.min_explained_local)));
   const double c_round = clamp01(1.0 - c.round_px / (2.0 * std::max(1.0, D(p.fillet_max_round_px))));
   c.score = (0.5 + 0.5 * c_ang) * c_sup * std::sqrt(c_rms) * (0.5 + 0.5 * c_loc) *
             (c.stepped ? 0.8 : 1.0) * c_round;
@@ -333,7 +349,7 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
     find_candidates(P, mom_.data(), p_, min_turn, fu_.data(), cand);
     most_negative = std::min(most_negative, cand.most_negative);
     for (int j = 0; j < cand.n; ++j) {
-      Corner c = refine(P, cand.k[j], p_, fu_.data(), fv_.data(), flag_.data());
+      Corner c = refine(P, cand.k[j], p_, !img_.empty(), fu_.data(), fv_.data(), flag_.data());
       if (c.reason[0] != '\0') {
         if (cand.turn[j] > first_turn) {
           first_turn = cand.turn[j];

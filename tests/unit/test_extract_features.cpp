@@ -615,7 +615,11 @@ TEST(FeaturesShape, LineWiderThanTheExtractorIsRefused) {
   EXPECT_STREQ(out.reason, "line wider than the extractor");
 }
 
-// Each joint's line given to every other extractor: not valid, with a reason.
+// Each joint's line given to every other extractor: not valid, with a reason. One reading is
+// allowed: a lap of a thin sheet given to butt is a hi-lo step (butt_max_hilo_px) between two
+// level plates, which is what the butt template takes it for; its answer must then be at the
+// step: within half the largest hi-lo step + 2 px of the lap's root (the butt's seam is the
+// step's middle, the lap's root its foot).
 TEST(FeaturesShape, OtherJointsAreRefused) {
   for (const Joint truth : kJoints) {
     std::mt19937 rng(71 + static_cast<unsigned>(truth));
@@ -623,12 +627,17 @@ TEST(FeaturesShape, OtherJointsAreRefused) {
     for (int c = 0; c < 60; ++c) {
       const sim::Workpiece wp = workpiece(truth, rng);
       CenterLine line;
-      exact_line(wp, random_pose(rng), line);
+      const Truth t = exact_line(wp, random_pose(rng), line);
       add_noise(line, 0.2, rng);
       for (const Joint as : kJoints) {
         FeatureExtractor fx = make_extractor(as);
         JointFeatures out;
         if (fx.extract(line, out)) {
+          if (truth == Joint::lap && as == Joint::butt) {
+            EXPECT_LT((out.seam_px - t.seam).norm(), 0.5 * static_cast<double>(FeatureParams{}.butt_max_hilo_px) + 2.0)
+                << "a thin lap read as a hi-lo butt, off its step";
+            continue;
+          }
           ++accepted[static_cast<int>(as)];
         } else {
           EXPECT_NE(std::string(out.reason), "");
