@@ -202,3 +202,60 @@ TEST(ExtractAccuracyHeavy, SpatterGlareAndCorruptFramesAsASequence) {
   EXPECT_EQ(corrupt_bad, 0) << "corrupt frames accepted with a wrong answer";
   EXPECT_EQ(hidden_bad, 0) << "frames with the joint hidden accepted with a wrong answer";
 }
+
+// Issue 20: a fillet under heavy spatter (0.9), strong arc glare (0.8) and pixel noise 6, as a
+// sequence along a straight fillet while the torch wanders as in a tracking run. Spatter
+// streaks touching the stripe next to the corner are outliers of the robust legs, not a
+// reason to refuse: at least 85 % of the frames that show the joint are valid, and no valid
+// answer is more than 3 px off the truth. (Before the fillet searched its candidates: 26 of
+// 30 such frames refused, "stray points at the joint" and "lines nearly parallel".)
+TEST(ExtractAccuracyHeavy, FilletUnderHeavySpatterAndGlare) {
+  const config::CellConfig cfg = sim_cell();
+  sim::Scenario sc = base_scenario(config::JointType::fillet, 29);
+  sc.imaging.spatter = 0.9;
+  sc.imaging.arc_glare = 0.8;
+  sc.imaging.pixel_noise = 6;
+  hal::ManualClock clock(0);
+  std::string err;
+  auto cell = sim::SimCell::create(cfg, sc, clock, err);
+  ASSERT_TRUE(cell) << err;
+  hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
+  extract::Extractor x(extract::Joint::fillet, img.width, img.height, runtime::extractor_params(cfg),
+                       cfg.calibration.sensor_model());
+  const double len = cell->workpiece().curve().length();
+  std::map<std::string, int> reasons;
+  int good = 0, valid = 0, far_off = 0, hidden = 0, hidden_bad = 0;
+  double worst = 0;
+  const int n = 300;
+  for (int k = 0; k < n; ++k) {
+    const double s = (len - 60) * k / n;
+    const double lat = 2.0 * std::sin(k * 0.021), h = 1.0 * std::sin(k * 0.013 + 1);
+    sim::FrameTruth t;
+    cell->render_at(perturbed_pose(*cell, s, lat, h, 0, 0), static_cast<std::uint64_t>(k), s + 50, img, t);
+    const auto& r = x.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const double e = r.valid ? (r.seam_px - t.seam_px).norm() : 0;
+    if (!t.visible) continue;
+    if (joint_hidden(t, 50)) {
+      ++hidden;
+      if (r.valid && e > 3) ++hidden_bad;
+      continue;
+    }
+    ++good;
+    if (!r.valid) {
+      ++reasons[r.reason];
+      dump(img, "fillet-heavy", k);
+      continue;
+    }
+    ++valid;
+    worst = std::max(worst, e);
+    if (e > 3) ++far_off;
+  }
+  std::printf("fillet heavy: %d good frames, %d valid (%.1f %%), %d more than 3 px off (worst %.2f px); %d with the "
+              "joint hidden, %d accepted > 3 px off\n",
+              good, valid, 100.0 * valid / std::max(good, 1), far_off, worst, hidden, hidden_bad);
+  for (const auto& [why, count] : reasons) std::printf("  refused %d good frames: %s\n", count, why.c_str());
+  ASSERT_GT(good, 250);
+  EXPECT_GE(valid, 0.85 * good);
+  EXPECT_EQ(far_off, 0);
+  EXPECT_EQ(hidden_bad, 0);
+}
