@@ -22,6 +22,7 @@ namespace {
 constexpr int kMaxCandidates = 8;  // per mounting
 constexpr int kScales[2] = {25, 120};  // points per window of the turn detector
 constexpr int kLegBreak = 12;          // this many unexplained points in a row end a leg
+constexpr double kGlareEdgePx = 15;    // columns next to a stripe's end in glare: centres shifted
 
 // Least-squares slope dv/du over the points [i0, i1).
 bool ols_slope(const double* mom, int i0, int i1, double& b) {
@@ -117,18 +118,24 @@ struct Corner {
   Line L, R;
   Vec2 p0 = Vec2::Zero();
   bool stepped = false;
-  double turn_deg = 0, leg_l = 0, leg_r = 0, local = 0, round_px = 0, score = 0;
+  double turn_deg = 0, leg_l = 0, leg_r = 0, local = 0, round_px = 0, glare_px = 0, score = 0;
+  double l_end = 0, r_start = 0;  // where the legs' stripes end next to the corner
   const char* reason = "";
 };
 
 // The extent of a leg's stripe: from index i0 (inside the leg's fit window) walking in
 // direction dir (+1 toward larger u), the u of the last point the leg explains before
 // kLegBreak unexplained points in a row or a hole wider than max_hole columns.
+// i0 itself need not be explained: the walk starts at the first explained point from i0 on
+// (none: the u of i0).
 template <class Explained>
 double leg_end(const Pts& P, int i0, int dir, double max_hole, Explained explained) {
-  double last = P.u[i0];
+  int i = i0;
+  while (i >= 0 && i < P.n && !explained(i) && std::abs(i - i0) < kLegBreak) i += dir;
+  if (i < 0 || i >= P.n || !explained(i)) return P.u[i0];
+  double last = P.u[i];
   int miss = 0;
-  for (int i = i0; i >= 0 && i < P.n; i += dir) {
+  for (; i >= 0 && i < P.n; i += dir) {
     if (std::abs(P.u[i] - last) > max_hole + miss) break;
     if (explained(i)) {
       last = P.u[i];
@@ -151,8 +158,25 @@ int first_at(const Pts& P, double x) {
 }
 
 // Refines and scores candidate k (the corner between points k - 1 and k).
-Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, double* fu, double* fv,
+// The share of the image along line l over columns [a, b] that is saturated (the brightest
+// pixel within 3 rows of the line at or above kSatGray): a stretch of stripe lost in arc glare,
+// not a stretch where the plates are missing. dir: -1 when the points were mirrored (v -> -v).
+double saturated_along(const GrayView& g, const Line& l, double a, double b, int dir) {
+  int n = 0, sat = 0;
+  for (int u = static_cast<int>(std::ceil(a)); u <= static_cast<int>(std::floor(b)); u += 2) {
+    if (u < 0 || u >= g.width) continue;
+    const int vc = static_cast<int>(std::lround(dir * l.v(u)));
+    int mx = 0;
+    for (int v = std::max(0, vc - 3); v <= std::min(g.height - 1, vc + 3); ++v) mx = std::max(mx, static_cast<int>(g.at(u, v)));
+    ++n;
+    sat += mx >= kSatGray ? 1 : 0;
+  }
+  return n > 0 ? static_cast<double>(sat) / n : 0.0;
+}
+
+Corner refine(const Pts& P, int k, const FeatureParams& p, const GrayView& img, int dir, double* fu, double* fv,
               std::uint8_t* m) {
+  const bool have_frame = !img.empty();
   Corner c;
   const double tol = D(p.inlier_tol_px), W = p.local_fit_px, cm = D(p.corner_margin_px);
   const int min_pts = std::max(3, p.min_points_per_line);
@@ -205,8 +229,12 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, doub
     const Line L = c.L, R = c.R;
     auto by_l = [&](int i) { return L.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
     auto by_r = [&](int i) { return R.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
-    const int il = std::max(0, std::min(P.n - 1, first_at(P, std::min(uk, x.x()) - margin - 0.5 * W)));
-    const int ir = std::max(0, std::min(P.n - 1, first_at(P, std::max(uk, x.x()) + margin + 0.5 * W)));
+    // Start inside each leg's fit window, at its middle (leg_end walks from there to the
+    // first point the leg explains).
+    // (not past the corner: across a hole the next point may be the other leg's).
+    const double ca = std::min(uk, x.x()) - margin, cb = std::max(uk, x.x()) + margin;
+    const int il = std::max(0, std::min({P.n - 1, first_at(P, ca - 0.5 * W), first_at(P, ca) - 1}));
+    const int ir = std::max(0, std::min(P.n - 1, std::max(first_at(P, cb + 0.5 * W), first_at(P, cb))));
     const double hole = D(p.fillet_max_round_px);
     const double l_end = leg_end(P, il, +1, hole, by_l), l_far = leg_end(P, il, -1, hole, by_l);
     const double r_start = leg_end(P, ir, -1, hole, by_r), r_far = leg_end(P, ir, +1, hole, by_r);
@@ -215,6 +243,20 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, doub
     // stripe runs on past the intersection and ends at a jump to the other.
     const double overlap = etol / std::max(0.05, std::sin(turn)) + 4;
     c.stepped = l_end > x.x() + overlap || r_start < x.x() - overlap;
+    // The corner lost in arc glare: both legs end short of their crossing, and the image is
+    // saturated along them from their ends to it. The legs' crossing is the corner (the plates
+    // do not end there: their stripe is drowned), up to fillet_max_glare_px from either end.
+    bool glare = false;
+    if (have_frame && l_end < x.x() + overlap && r_start > x.x() - overlap &&
+        r_start - l_end > D(p.edge_zone_px) && x.x() - l_end <= D(p.fillet_max_glare_px) &&
+        r_start - x.x() <= D(p.fillet_max_glare_px)) {
+      glare = saturated_along(img, L, l_end + 2, std::max(l_end + 2, x.x()), dir) >= 0.8 &&
+              saturated_along(img, R, std::min(r_start - 2, x.x()), r_start - 2, dir) >= 0.8;
+      if (glare) c.stepped = false;
+    }
+    c.glare_px = glare ? r_start - l_end : 0;
+    c.l_end = l_end;
+    c.r_start = r_start;
     double ul = l_end, ur = r_start;
     if (c.stepped) {
       // From the centre line alone a step at the root is the same shape as a stretch of
@@ -238,14 +280,14 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, doub
       // No long hole across the corner (not a corner extrapolated over missing stripe).
       const int j = first_at(P, x.x());
       const double before = j > 0 ? P.u[j - 1] : -1e9, after = j < P.n ? P.u[j] : 1e9;
-      if (after - before > D(p.edge_zone_px)) {
+      if (after - before > D(p.edge_zone_px) && !glare) {
         c.reason = "corner not seen";
         return c;
       }
       c.p0 = x;
       ul = std::min(l_end, x.x());
       ur = std::max(r_start, x.x());
-      c.round_px = std::max(0.0, r_start - l_end);
+      c.round_px = glare ? 0.0 : std::max(0.0, r_start - l_end);
       if (c.round_px > D(p.fillet_max_round_px)) {
         c.reason = "root too wide";
         return c;
@@ -293,6 +335,8 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, doub
     const Line& l = u <= x0 ? c.L : c.R;
     if (l.dist(u, v) <= explain_tol(std::abs(u - x0))) return true;
     if (c.stepped && std::abs(u - x0) <= 3) return true;  // the step's blurred columns
+    // Next to where a leg's stripe drowns in glare, the glare's slope shifts its centre.
+    if (c.glare_px > 0 && (std::abs(u - c.l_end) <= kGlareEdgePx || std::abs(u - c.r_start) <= kGlareEdgePx)) return true;
     return u >= round_a && u <= round_b && c.L.depth(u, v) <= etol && c.R.depth(u, v) <= etol;
   };
   c.local = share_in(P, x0 - W - 0.5 * c.round_px, x0 + W + 0.5 * c.round_px, explained_at);
@@ -306,8 +350,9 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, bool have_frame, doub
   const double c_rms = clamp01(1.0 - std::max(c.L.rms, c.R.rms) / std::max(1e-6, D(p.max_line_rms_px)));
   const double c_loc = clamp01((c.local - D(p.min_explained_local)) / std::max(1e-6, 1.0 - D(p.min_explained_local)));
   const double c_round = clamp01(1.0 - c.round_px / (2.0 * std::max(1.0, D(p.fillet_max_round_px))));
+  const double c_glare = clamp01(1.0 - 0.5 * c.glare_px / std::max(1.0, D(p.fillet_max_glare_px)));
   c.score = (0.5 + 0.5 * c_ang) * c_sup * std::sqrt(c_rms) * (0.5 + 0.5 * c_loc) *
-            (c.stepped ? 0.8 : 1.0) * c_round;
+            (c.stepped ? 0.8 : 1.0) * c_round * c_glare;
   c.reason = "";
   return c;
 }
@@ -349,7 +394,7 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
     find_candidates(P, mom_.data(), p_, min_turn, fu_.data(), cand);
     most_negative = std::min(most_negative, cand.most_negative);
     for (int j = 0; j < cand.n; ++j) {
-      Corner c = refine(P, cand.k[j], p_, !img_.empty(), fu_.data(), fv_.data(), flag_.data());
+      Corner c = refine(P, cand.k[j], p_, img_, dir, fu_.data(), fv_.data(), flag_.data());
       if (c.reason[0] != '\0') {
         if (cand.turn[j] > first_turn) {
           first_turn = cand.turn[j];

@@ -231,7 +231,11 @@ TEST(ExtractAccuracyHeavy, FilletUnderHeavySpatterAndGlare) {
     const double s = (len - 60) * k / n;
     const double lat = 2.0 * std::sin(k * 0.021), h = 1.0 * std::sin(k * 0.013 + 1);
     sim::FrameTruth t;
-    cell->render_at(perturbed_pose(*cell, s, lat, h, 0, 0), static_cast<std::uint64_t>(k), s + 50, img, t);
+    // The torch at its working pitch above the seam, as in a tracking run: the arc's glare is
+    // centred on its tip.
+    Transform pose = perturbed_pose(*cell, s, lat, h, 0, 0);
+    pose.translation() -= cfg.tracking.pitch_mm * pose.linear().col(2);
+    cell->render_at(pose, static_cast<std::uint64_t>(k), s + 50, img, t);
     const auto& r = x.process(GrayView{img.data(), img.width, img.height, img.stride});
     const double e = r.valid ? (r.seam_px - t.seam_px).norm() : 0;
     if (!t.visible) continue;

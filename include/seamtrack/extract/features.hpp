@@ -115,6 +115,9 @@ struct FeatureParams {
                                     // the other's) up to this high: the root is the deeper end
   float fillet_max_round_px = 200;  // a rounded / flat root bridged between the legs up to
                                     // this many columns (its points inside the corner)
+  float fillet_max_glare_px = 150;  // with the frame: a corner drowned in saturated arc glare
+                                    // is the legs' crossing, each leg's stripe ending at most
+                                    // this far short of it
   float min_score_margin = 0.1f;    // the best candidate's score beats the runner-up's by this
   float min_candidate_score = 0.3f; // (butt, searched) and scores at least this
   // lap: the step between the two segments, the hidden edge face.
