@@ -17,6 +17,8 @@ constexpr int kSpeckleN = 1 << 14;    // entries of the along-stripe speckle tab
 constexpr int kMaxSamples = 1 << 16;  // projected samples per polyline batch
 constexpr int kLutN = 8192;
 constexpr float kLutQMax = 20.0f;     // exp(-q) tabulated for q in [0, 20)
+constexpr int kProfileLutN = 1 << 16; // entries of the stripe-profile table (flat top, halo)
+constexpr double kHaloWidth = 3.0;    // the halo's width relative to the core's
 constexpr float kScale = 32.0f;       // signal units per gray level
 constexpr double kScaleD = 32.0;
 constexpr double kSampleStepPx = 0.45;
@@ -35,6 +37,9 @@ enum Stream : std::uint64_t {
   kStreamSpatter,
   kStreamGlare,
   kStreamTear,
+  kStreamSpeckleAlong,  // speckle_contrast (appended: the streams above keep their ids)
+  kStreamWidth,         // stripe_width_variation
+  kStreamGhost,         // ghost_line's brightness along it
 };
 
 constexpr std::uint64_t mix64(std::uint64_t z) {
@@ -110,6 +115,14 @@ const char* to_string(CorruptKind k) {
   return "?";
 }
 
+const char* to_string(StripeProfile p) {
+  switch (p) {
+    case StripeProfile::gaussian: return "gaussian";
+    case StripeProfile::flat_top: return "flat_top";
+  }
+  return "?";
+}
+
 // ---------------------------------------------------------------------------------------
 // Construction
 
@@ -171,6 +184,8 @@ StripeRenderer::StripeRenderer(const CameraModel& camera, int width_px, int heig
   glare_row_a_.resize(hz);
   glare_row_b_.resize(hz);
   samples_.resize(kMaxSamples);
+  profile_lut_.resize(static_cast<std::size_t>(kProfileLutN) + 1);
+  use_stripe_profile(false);
   set_params(params);
 }
 
@@ -190,12 +205,63 @@ void StripeRenderer::set_params(const ImagingParams& params) {
   p_.jump_px = std::isfinite(p_.jump_px) ? p_.jump_px : 0.0;
   p_.jump_length_px = clamp_effect(p_.jump_length_px);
   p_.corrupt_frame_ratio = std::min(clamp_effect(p_.corrupt_frame_ratio), 1.0);
+  p_.stripe_halo = std::min(clamp_effect(p_.stripe_halo), 0.5);
+  p_.speckle_contrast = std::min(clamp_effect(p_.speckle_contrast), 2.0);
+  p_.speckle_length_px = std::clamp(clamp_effect(p_.speckle_length_px), 0.5, 1000.0);
+  p_.speckle_grain = std::min(clamp_effect(p_.speckle_grain), 1.0);
+  p_.stripe_width_variation = std::min(clamp_effect(p_.stripe_width_variation), 1.0);
+  p_.ghost_line = std::min(clamp_effect(p_.ghost_line), 1.0);
+  p_.ghost_offset_px = std::isfinite(p_.ghost_offset_px) ? std::clamp(p_.ghost_offset_px, -1000.0, 1000.0) : 0.0;
+  p_.ghost_width_px = std::min(clamp_effect(p_.ghost_width_px), 100.0);
   rebuild_scaled_tables();
+  rebuild_profile_table();
+}
+
+// The stripe's cross-section by q = d^2 / 2 sigma^2 (sigma = FWHM / 2.355): a Gaussian or
+// super-Gaussian core, plus a halo share h of a Gaussian kHaloWidth times as wide, rescaled
+// in q so that the profile is 1/2 at q = ln 2 (the FWHM stays stripe_fwhm_px).
+void StripeRenderer::rebuild_profile_table() {
+  custom_profile_ = p_.stripe_profile != StripeProfile::gaussian || p_.stripe_halo > 0;
+  if (!custom_profile_) return;
+  const double h = p_.stripe_halo;
+  const double k2 = kHaloWidth * kHaloWidth;
+  const bool flat = p_.stripe_profile == StripeProfile::flat_top;
+  const double ln2 = std::log(2.0);
+  auto f = [&](double q) {
+    const double core = flat ? std::exp(-ln2 * (q / ln2) * (q / ln2)) : std::exp(-q);
+    return (1 - h) * core + h * std::exp(-q / k2);
+  };
+  double lo = 0, hi = static_cast<double>(kLutQMax) * k2;  // f(lo) > 1/2 > f(hi)
+  for (int i = 0; i < 100; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (f(mid) > 0.5 ? lo : hi) = mid;
+  }
+  const double scale = 0.5 * (lo + hi) / ln2;
+  profile_qmax_ = h > 0 ? kLutQMax * static_cast<float>(k2) : kLutQMax;
+  for (int i = 0; i <= kProfileLutN; ++i) {
+    const double q = static_cast<double>(profile_qmax_) * i / kProfileLutN;
+    profile_lut_[static_cast<std::size_t>(i)] = static_cast<float>(f(q * scale));
+  }
+}
+
+void StripeRenderer::use_stripe_profile(bool on) {
+  if (on && custom_profile_) {
+    cur_lut_ = profile_lut_.data();
+    cur_qmax_ = profile_qmax_;
+    cur_lut_n_ = kProfileLutN;
+  } else {
+    cur_lut_ = lut_.data();
+    cur_qmax_ = kLutQMax;
+    cur_lut_n_ = kLutN;
+  }
+  cur_lut_scale_ = static_cast<float>(cur_lut_n_) / cur_qmax_;
 }
 
 void StripeRenderer::rebuild_scaled_tables() {
   const float ns = static_cast<float>(p_.pixel_noise) * kScale;
-  const float gs = static_cast<float>(p_.speckle) * 0.5f * 1024.0f;
+  const float gs = (p_.speckle_grain > 0 ? static_cast<float>(std::hypot(0.5 * p_.speckle, p_.speckle_grain))
+                                         : static_cast<float>(p_.speckle) * 0.5f) *
+                   1024.0f;
   for (std::size_t i = 0; i < unit_noise_.size(); ++i) {
     noise_[i] = static_cast<std::int16_t>(std::clamp(std::lround(unit_noise_[i] * ns), -32000L, 32000L));
     grain_[i] = static_cast<std::int16_t>(std::clamp(std::lround(unit_noise_[i] * gs), -1000L, 20000L));
@@ -264,7 +330,7 @@ int StripeRenderer::build_stripe_samples(const Stripe& stripe, const Transform& 
     have_last = true;
     samples_[static_cast<std::size_t>(n++)] =
         Sample{static_cast<float>(uv.x()), static_cast<float>(uv.y()), amp, arc,
-               pending_break ? kStart : 0u};
+               pending_break ? kStart : 0u, 1.0f};
     pending_break = false;
   };
   const int count = static_cast<int>(pts.size());
@@ -335,7 +401,7 @@ int StripeRenderer::build_ghost_samples(const Stripe& stripe, const MirrorPair& 
     const auto amp = static_cast<float>(amp0 * std::exp(-yz.norm() / 15.0));
     samples_[static_cast<std::size_t>(n++)] = Sample{static_cast<float>(uv.x()),
                                                      static_cast<float>(uv.y()), amp, 0.0f,
-                                                     pending_break ? kStart : 0u};
+                                                     pending_break ? kStart : 0u, 1.0f};
     pending_break = false;
   };
   const int count = static_cast<int>(pts.size());
@@ -367,7 +433,9 @@ void StripeRenderer::raster_disk(float u, float v, float amp, float inv2s2, floa
   const float r2 = radius * radius;
   const int y0 = std::max(0, static_cast<int>(std::ceil(v - radius)));
   const int y1 = std::min(h_ - 1, static_cast<int>(std::floor(v + radius)));
-  const float lut_scale = static_cast<float>(kLutN) / kLutQMax;
+  const float lut_scale = cur_lut_scale_;
+  const float* lut = cur_lut_;
+  const float q_max = cur_qmax_;
   const float a32 = amp * kScale;
   for (int y = y0; y <= y1; ++y) {
     const float dy = static_cast<float>(y) - v;
@@ -379,8 +447,8 @@ void StripeRenderer::raster_disk(float u, float v, float amp, float inv2s2, floa
     for (int x = x0; x <= x1; ++x) {
       const float dx = static_cast<float>(x) - u;
       const float q = (dx * dx + dy * dy) * inv2s2;
-      if (q >= kLutQMax) continue;
-      const float val = a32 * lut_[static_cast<std::size_t>(q * lut_scale)];
+      if (q >= q_max) continue;
+      const float val = a32 * lut[static_cast<std::size_t>(q * lut_scale)];
       const auto iv = static_cast<std::uint16_t>(std::min(val, 65535.0f));
       row[x] = std::max(row[x], iv);
     }
@@ -396,7 +464,9 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
   const float tx = dx / len, ty = dy / len;
   const float nx = -ty, ny = tx;
   const float lam0 = -kOverlapPx, lam1 = len + kOverlapPx;
-  const float lut_scale = static_cast<float>(kLutN) / kLutQMax;
+  const float lut_scale = cur_lut_scale_;
+  const float* lut = cur_lut_;
+  const float q_max = cur_qmax_;
   // Amplitude linear along the segment: a32 at a, plus da32 per px of foot position.
   const float a32 = a.amp * kScale;
   const float da32 = (b.amp - a.amp) * kScale / len;
@@ -420,9 +490,9 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
         const float px = static_cast<float>(x) - a.u;
         const float mu = px * nx + py * ny;
         const float q = mu * mu * inv2s2;
-        if (q >= kLutQMax) continue;
+        if (q >= q_max) continue;
         const float lam = std::clamp(px * tx + py * ty, 0.0f, len);
-        const float val = (a32 + da32 * lam) * lut_[static_cast<std::size_t>(q * lut_scale)];
+        const float val = (a32 + da32 * lam) * lut[static_cast<std::size_t>(q * lut_scale)];
         const auto iv = static_cast<std::uint16_t>(std::min(val, 65535.0f));
         row[x] = std::max(row[x], iv);
         any = true;
@@ -449,9 +519,9 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
         const float py = static_cast<float>(y) - a.v;
         const float mu = px * nx + py * ny;
         const float q = mu * mu * inv2s2;
-        if (q >= kLutQMax) continue;
+        if (q >= q_max) continue;
         const float lam = std::clamp(px * tx + py * ty, 0.0f, len);
-        const float val = (a32 + da32 * lam) * lut_[static_cast<std::size_t>(q * lut_scale)];
+        const float val = (a32 + da32 * lam) * lut[static_cast<std::size_t>(q * lut_scale)];
         const auto iv = static_cast<std::uint16_t>(std::min(val, 65535.0f));
         std::uint16_t& px_ref = sig_[static_cast<std::size_t>(y) * static_cast<std::size_t>(w_) +
                                      static_cast<std::size_t>(x)];
@@ -470,8 +540,27 @@ void StripeRenderer::raster_polyline(const Sample* s, int n, float sigma) {
   if (amp_max <= 0) return;
   const float inv2s2 = 1.0f / (2.0f * sigma * sigma);
   // Cut off where the profile falls below 1/4 gray.
-  const float qmax = std::min(kLutQMax - 0.01f, std::log(std::max(4.0f * amp_max, 1.5f)));
+  float qmax = std::min(kLutQMax - 0.01f, std::log(std::max(4.0f * amp_max, 1.5f)));
+  if (cur_lut_ != lut_.data()) {  // the stripe's own profile: where its (decreasing) table does
+    int lo = 0, hi = cur_lut_n_;
+    while (lo < hi) {
+      const int mid = (lo + hi) / 2;
+      if (amp_max * cur_lut_[static_cast<std::size_t>(mid)] < 0.25f) hi = mid; else lo = mid + 1;
+    }
+    qmax = std::min(cur_qmax_ * (1.0f - 1e-4f), static_cast<float>(lo + 1) / cur_lut_scale_);
+  }
   const float radius = std::sqrt(qmax / inv2s2);
+  // The width at sample i (stripe_width_variation; wf = 1 is the polyline's sigma exactly).
+  auto geometry = [&](int i, float& i2, float& rad) {
+    if (s[i].wf == 1.0f) {
+      i2 = inv2s2;
+      rad = radius;
+      return;
+    }
+    const float sg = sigma * s[i].wf;
+    i2 = 1.0f / (2.0f * sg * sg);
+    rad = std::sqrt(qmax / i2);
+  };
   auto starts = [&](int i) { return i == 0 || (s[i].flags & kStart) != 0; };
   auto ends = [&](int i) { return i + 1 >= n || (s[i + 1].flags & kStart) != 0; };
   // A round cap where a run starts or ends, or the polyline turns by more than ~0.01 rad
@@ -487,7 +576,9 @@ void StripeRenderer::raster_polyline(const Sample* s, int n, float sigma) {
   constexpr float kMergeTolPx = 0.01f;  // intermediate samples this close to the chord
   int i = 0;
   while (i < n) {
-    if (needs_cap(i) && s[i].amp > 0) raster_disk(s[i].u, s[i].v, s[i].amp, inv2s2, radius);
+    float i2 = inv2s2, rad = radius;
+    geometry(i, i2, rad);
+    if (needs_cap(i) && s[i].amp > 0) raster_disk(s[i].u, s[i].v, s[i].amp, i2, rad);
     if (ends(i)) {
       ++i;
       continue;
@@ -504,12 +595,13 @@ void StripeRenderer::raster_polyline(const Sample* s, int n, float sigma) {
         const float dev = std::abs((s[m].u - s[i].u) * dy - (s[m].v - s[i].v) * dx) / len;
         const float f = static_cast<float>(m - i) / static_cast<float>(k - i);
         const float lin = s[i].amp + f * (s[k].amp - s[i].amp);
-        ok = dev < kMergeTolPx && std::abs(s[m].amp - lin) <= 0.02f * lin;
+        ok = dev < kMergeTolPx && std::abs(s[m].amp - lin) <= 0.02f * lin &&
+             std::abs(s[m].wf - s[i].wf) <= 0.01f * s[i].wf;
       }
       if (!ok) break;
       j = k;
     }
-    raster_segment(s[i], s[j], inv2s2, radius);
+    raster_segment(s[i], s[j], i2, rad);
     // Interior samples skipped by the chord never need caps (checked above).
     i = j;
   }
@@ -553,9 +645,9 @@ void StripeRenderer::draw_spatter(const Vec2& gc, FrameTruth& truth) {
       m.to_px = m.from_px + len * Vec2(std::cos(ang), std::sin(ang));
       m.radius_px = rng.uniform(0.7, 1.3);
       Sample s2[2] = {{static_cast<float>(m.from_px.x()), static_cast<float>(m.from_px.y()),
-                       static_cast<float>(m.peak_gray), 0.0f, kStart},
+                       static_cast<float>(m.peak_gray), 0.0f, kStart, 1.0f},
                       {static_cast<float>(m.to_px.x()), static_cast<float>(m.to_px.y()),
-                       static_cast<float>(m.peak_gray), 0.0f, 0u}};
+                       static_cast<float>(m.peak_gray), 0.0f, 0u, 1.0f}};
       raster_polyline(s2, 2, static_cast<float>(m.radius_px));
       ++truth.effects.spatter_streaks;
     }
@@ -570,7 +662,7 @@ void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool g
   const auto bg = static_cast<std::int32_t>(std::lround(p_.background_gray * kScaleD));
   const auto bg8 = static_cast<std::uint8_t>(std::clamp((bg + 16) >> 5, 0, 255));
   const bool noise = p_.pixel_noise > 0;
-  const bool grain = p_.speckle > 0;
+  const bool grain = p_.speckle > 0 || p_.speckle_grain > 0;
   const std::size_t wz = static_cast<std::size_t>(w_);
   std::int32_t* acc = acc_.data();
   // Background and noise only, in 16-bit lanes (|bg + noise| < 2^15 by construction).
@@ -757,6 +849,38 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
         s.amp *= std::exp(sp * g - 0.5f * sp * sp);  // log-normal, mean 1
       }
     }
+    if (p_.speckle_contrast > 0) {
+      // Log-normal along the stripe with std/mean = speckle_contrast; the table's correlation
+      // falls to 1/e over about 2.3 entries, so 2.3 entries per speckle_length_px.
+      truth.effects.speckle = true;
+      Rng rng(p_.seed, frame_index, kStreamSpeckleAlong);
+      const double off = rng.uniform(0, kSpeckleN);
+      const double per_px = 2.3 / p_.speckle_length_px;
+      const auto sp = static_cast<float>(std::sqrt(std::log1p(p_.speckle_contrast * p_.speckle_contrast)));
+      for (int i = 0; i < n; ++i) {
+        Sample& s = samples_[static_cast<std::size_t>(i)];
+        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
+        const auto k = static_cast<std::size_t>(pos);
+        const auto fr = static_cast<float>(pos - static_cast<double>(k));
+        const float g = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
+        s.amp *= std::exp(sp * g - 0.5f * sp * sp);
+      }
+    }
+    if (p_.stripe_width_variation > 0) {
+      // Log-normal width factor along the stripe, correlated over about kWidthLengthPx.
+      Rng rng(p_.seed, frame_index, kStreamWidth);
+      const double off = rng.uniform(0, kSpeckleN);
+      const double per_px = 2.3 / kWidthLengthPx;
+      const auto sw = static_cast<float>(p_.stripe_width_variation);
+      for (int i = 0; i < n; ++i) {
+        Sample& s = samples_[static_cast<std::size_t>(i)];
+        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
+        const auto k = static_cast<std::size_t>(pos);
+        const auto fr = static_cast<float>(pos - static_cast<double>(k));
+        const float g = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
+        s.wf = std::clamp(std::exp(sw * g), 0.25f, 4.0f);
+      }
+    }
     bool dropped = false;
     if (p_.hole_probability > 0) {
       Rng rng(p_.seed, frame_index, kStreamHoles);
@@ -832,7 +956,33 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
       n = k;
       truth.stripe_samples_drawn = n;
     }
+    use_stripe_profile(true);
     raster_polyline(samples_.data(), n, sigma);
+    use_stripe_profile(false);
+    if (p_.ghost_line > 0 && n > 1) {
+      // A faint second line: the drawn stripe shifted in v, dimmer and (by default) wider.
+      // Its brightness wanders along it (a smooth factor 0 .. 1.5 over about 150 px), so in
+      // places it fades out, as the real ones do.
+      const auto dv = static_cast<float>(p_.ghost_offset_px);
+      const auto g = static_cast<float>(p_.ghost_line);
+      Rng rng(p_.seed, frame_index, kStreamGhost);
+      const double off = rng.uniform(0, kSpeckleN);
+      const double per_px = 2.3 / 150.0;
+      for (int i = 0; i < n; ++i) {
+        Sample& s = samples_[static_cast<std::size_t>(i)];
+        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
+        const auto k = static_cast<std::size_t>(pos);
+        const auto fr = static_cast<float>(pos - static_cast<double>(k));
+        const float e = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
+        s.v += dv;
+        s.amp *= g * std::clamp(1.0f + 0.6f * e, 0.0f, 1.5f);
+      }
+      const float gs = p_.ghost_width_px > 0
+                           ? static_cast<float>(p_.ghost_width_px / (2.0 * std::sqrt(2.0 * std::log(2.0))))
+                           : sigma * 1.6f;
+      raster_polyline(samples_.data(), n, std::max(gs, 0.2f));
+      truth.effects.ghost_line = true;
+    }
   }
 
   // Reflections: ghost lines.

@@ -31,6 +31,8 @@ constexpr std::array all_fault_types{FaultType::camera_stall, FaultType::camera_
                                      FaultType::thread_stall};
 constexpr std::array all_stall_threads{StallThread::capture, StallThread::extraction, StallThread::planner,
                                        StallThread::motion, StallThread::supervisor};
+constexpr std::array all_presets{ImagingPreset::none, ImagingPreset::real_sensor};
+constexpr std::array all_profiles{StripeProfile::gaussian, StripeProfile::flat_top};
 
 /// Consecutive seam points closer than this are a mistake (SeamCurve itself needs 1e-6 mm).
 constexpr double kMinPointDistanceMm = 1e-3;
@@ -130,6 +132,48 @@ config::Schema build_schema() {
   t.number("imaging.peak_gray", "", 50, 2000,
            "Gray level of the stripe's core; above 255 it saturates.")
       .def("320");
+  // (background_gray stays the last key: the unknown-key message lists them in order.)
+  t.choice("imaging.realism", config::names_of(all_presets),
+           "A set of defaults for the other imaging keys (keys given in the file win): none, or "
+           "real_sensor, stripes whose statistics match the real sensor's images (see \"What real "
+           "stripes look like\").")
+      .def("none")
+      .noun("preset");
+  t.choice("imaging.stripe_profile", config::names_of(all_profiles),
+           "Cross-section of the stripe's core: gaussian, or flat_top (super-Gaussian of order 4: a "
+           "flat core with steep flanks); the FWHM stays stripe_width_px.")
+      .def("gaussian")
+      .noun("stripe profile");
+  t.number("imaging.stripe_halo", "", 0, 0.5,
+           "Share of the stripe's peak in a skirt 3 times as wide as the core (scattered light); the "
+           "FWHM stays stripe_width_px.")
+      .def("0");
+  t.number("imaging.stripe_width_variation", "", 0, 0.5,
+           "Variation of the stripe's width along it: log-std of a width factor correlated over "
+           "about 100 px of stripe.")
+      .def("0");
+  t.number("imaging.speckle_contrast", "", 0, 1,
+           "Speckle along the stripe: std / mean of its brightness (log-normal), correlated over "
+           "speckle_length_px; on top of speckle.")
+      .def("0");
+  t.number("imaging.speckle_length_px", "px", 0.5, 200,
+           "Correlation length (1/e) of speckle_contrast's speckle along the stripe.")
+      .def("6");
+  t.number("imaging.speckle_grain", "", 0, 1,
+           "Standard deviation of the per-pixel multiplicative grain inside the stripe (adds in "
+           "quadrature to the speckle / 2 that speckle gives).")
+      .def("0");
+  t.number("imaging.ghost_line", "", 0, 1,
+           "A faint second line (a reflection): its brightness relative to the stripe; 0 none.")
+      .def("0");
+  t.number("imaging.ghost_offset_px", "px", -200, 200,
+           "Offset of the ghost line from the stripe in v (negative: above it); at least 2 px "
+           "either way when ghost_line is on.")
+      .def("-17");
+  t.number("imaging.ghost_width_px", "px", 0, 60,
+           "Width (FWHM) of the ghost line; 0 takes 1.6 times the stripe's.")
+      .def("0")
+      .range_note("0 (1.6 × the stripe's) or 1 … 60");
   t.number("imaging.background_gray", "", 0, 100, "Mean gray level of the unlit plates.").def("6");
 
   // ---- robot ----
@@ -355,6 +399,17 @@ class Loader {
   }
 
   void read_imaging(MapReader& r, ImagingSpec& im) {
+    // The preset first: it sets the defaults the other keys override (then a key counts only
+    // when it is in the file: the reader gives the schema's default for a missing one).
+    const bool preset_given = r.has("realism");
+    if (const auto preset = r.choice("realism", all_presets)) im = imaging_preset(*preset);
+    const auto given = [&](const char* key) { return !preset_given || r.has(key); };
+    const auto number = [&](const char* key) {
+      const auto v = r.number(key);  // every key is read, given or not
+      return given(key) ? v : std::nullopt;
+    };
+    if (const auto prof = r.choice("stripe_profile", all_profiles); prof && given("stripe_profile"))
+      im.stripe_profile = *prof;
     const std::pair<const char*, double*> fields[] = {
         {"spatter", &im.spatter},
         {"arc_glare", &im.arc_glare},
@@ -366,10 +421,31 @@ class Loader {
         {"jumps", &im.jumps},
         {"peak_gray", &im.peak_gray},
         {"background_gray", &im.background_gray},
+        {"stripe_halo", &im.stripe_halo},
+        {"stripe_width_variation", &im.stripe_width_variation},
+        {"speckle_contrast", &im.speckle_contrast},
+        {"speckle_length_px", &im.speckle_length_px},
+        {"speckle_grain", &im.speckle_grain},
     };
     for (const auto& [key, field] : fields)
-      if (const auto v = r.number(key)) *field = *v;
-    if (const auto w = r.number("stripe_width_px")) {
+      if (const auto v = number(key)) *field = *v;
+    if (const auto ghost = number("ghost_line")) im.ghost_line = *ghost;
+    if (const auto off = number("ghost_offset_px")) {
+      if (im.ghost_line > 0 && std::abs(*off) < 2)
+        r.error("ghost_offset_px", config::format_short(*off) +
+                                       " px puts the ghost line on the stripe (expected at least 2 px "
+                                       "either way when ghost_line is on)");
+      else
+        im.ghost_offset_px = *off;
+    }
+    if (const auto gw = number("ghost_width_px")) {
+      if (*gw > 0 && *gw < 1)
+        r.error("ghost_width_px", config::format_short(*gw) +
+                                      " is out of range (expected 0 (1.6 × the stripe's) or 1 … 60)");
+      else
+        im.ghost_width_px = *gw;
+    }
+    if (const auto w = number("stripe_width_px")) {
       if (*w > 0 && *w < 1)
         r.error("stripe_width_px", config::format_short(*w) +
                                        " is out of range (expected 0 (the cell's) or 1 … 40)");
@@ -435,6 +511,38 @@ class Loader {
 };
 
 }  // namespace
+
+const char* to_string(ImagingPreset p) {
+  switch (p) {
+    case ImagingPreset::none: return "none";
+    case ImagingPreset::real_sensor: return "real_sensor";
+  }
+  return "?";
+}
+
+ImagingSpec imaging_preset(ImagingPreset p) {
+  ImagingSpec im;
+  im.realism = p;
+  if (p == ImagingPreset::real_sensor) {
+    // Fitted to the 13 real images (docs/simulator.md, "What real stripes look like";
+    // tests/unit/test_sim_realism.cpp checks the rendered statistics against them).
+    im.stripe_width_px = 10.5;
+    im.peak_gray = 200;  // with the grain about 40 % of the columns touch 255, in short stretches
+    im.background_gray = 0.3;
+    im.pixel_noise = 0.6;
+    im.speckle = 0;
+    im.stripe_profile = StripeProfile::flat_top;
+    im.stripe_halo = 0.08;
+    im.stripe_width_variation = 0.15;
+    im.speckle_contrast = 0.15;
+    im.speckle_length_px = 20;
+    im.speckle_grain = 0.25;
+    im.ghost_line = 0.12;
+    im.ghost_offset_px = -22;
+    im.ghost_width_px = 6;
+  }
+  return im;
+}
 
 const config::Schema& scenario_schema() {
   static const config::Schema schema = build_schema();

@@ -25,6 +25,15 @@ ImagingParams imaging_params(const config::CellConfig& cell, const Scenario& sc)
   p.hole_probability = im.holes;
   p.jump_probability = im.jumps;
   p.corrupt_frame_ratio = im.corrupt_frame_ratio;
+  p.stripe_profile = im.stripe_profile;
+  p.stripe_halo = im.stripe_halo;
+  p.stripe_width_variation = im.stripe_width_variation;
+  p.speckle_contrast = im.speckle_contrast;
+  p.speckle_length_px = im.speckle_length_px;
+  p.speckle_grain = im.speckle_grain;
+  p.ghost_line = im.ghost_line;
+  p.ghost_offset_px = im.ghost_offset_px;
+  p.ghost_width_px = im.ghost_width_px;
   return p;
 }
 

@@ -27,6 +27,13 @@
 
 namespace seamtrack::sim {
 
+/// Cross-section of the stripe (the core; ImagingParams::stripe_halo adds a wide skirt).
+enum class StripeProfile {
+  gaussian,  // exp(-d^2 / 2 sigma^2)
+  flat_top,  // super-Gaussian exp(-ln2 (d / (FWHM/2))^4): a flat core with steep flanks
+};
+const char* to_string(StripeProfile p);
+
 /// Imaging parameters. Effects are 0 (off) upward; negative values count as 0.
 struct ImagingParams {
   std::uint64_t seed = 1;
@@ -50,12 +57,25 @@ struct ImagingParams {
   double jump_px = 12;          // shift (0.7x .. 1.3x, either sign)
   double jump_length_px = 80;   // length of the shifted stretch along the stripe
   double corrupt_frame_ratio = 0;  // probability that the frame is garbage
+
+  // The real sensor's look (docs/simulator.md, "What real stripes look like"). All off by
+  // default: with these defaults a frame is bit-for-bit what it was without them.
+  StripeProfile stripe_profile = StripeProfile::gaussian;
+  double stripe_halo = 0;          // 0..0.5: share of the peak in a skirt 3x as wide (the FWHM stays stripe_fwhm_px)
+  double speckle_contrast = 0;     // std/mean of the stripe's brightness along it (log-normal), on top of `speckle`
+  double speckle_length_px = 6;    // its correlation length along the stripe (px)
+  double speckle_grain = 0;        // std of the per-pixel multiplicative grain inside the stripe (with speckle/2 in quadrature)
+  double stripe_width_variation = 0;  // log-std of the stripe's width along it, correlated over ~kWidthLengthPx
+  double ghost_line = 0;           // 0..1: brightness of a faint second line relative to the stripe
+  double ghost_offset_px = -17;    // its offset in v from the stripe (negative: above it in the image)
+  double ghost_width_px = 0;       // its FWHM; 0 = 1.6x the stripe's
 };
 
 enum class CorruptKind { none, noise, white, torn };
 const char* to_string(CorruptKind k);
 
 inline constexpr int kMaxSpatter = 96;
+inline constexpr double kWidthLengthPx = 100;  // correlation length of stripe_width_variation
 inline constexpr int kMaxHoles = 2;
 
 struct SpatterMark {
@@ -77,6 +97,7 @@ struct AppliedEffects {
   bool speckle = false;
   bool arc_glare = false;
   bool reflections = false;  // a ghost line was drawn (some mirrored part was visible)
+  bool ghost_line = false;   // the faint second line (ImagingParams::ghost_line) was drawn
   int spatter_blobs = 0;
   int spatter_streaks = 0;
   int holes = 0;
@@ -143,6 +164,7 @@ class StripeRenderer {
   struct Sample {
     float u, v, amp, arc;
     std::uint32_t flags;
+    float wf;  // the stripe's width here relative to the polyline's (stripe_width_variation)
   };
   int build_stripe_samples(const Stripe& stripe, const Transform& camera_T_base,
                            const Vec2& cam_section, FrameTruth& truth);
@@ -150,6 +172,8 @@ class StripeRenderer {
                           const Transform& camera_T_base, const Vec2& cam_section);
   bool project_sample(const Transform& camera_T_base, const Vec3& p_base, Vec2& uv) const;
   void raster_polyline(const Sample* s, int n, float sigma);
+  void use_stripe_profile(bool on);  // raster with the stripe's profile (on) or the Gaussian (off)
+  void rebuild_profile_table();
   void raster_segment(const Sample& a, const Sample& b, float inv2s2, float radius);
   void raster_disk(float u, float v, float amp, float inv2s2, float radius);
   void draw_spatter(const Vec2& glare_center, FrameTruth& truth);
@@ -168,6 +192,12 @@ class StripeRenderer {
   std::vector<float> speckle_table_;  // smoothed N(0, 1) along the stripe
   std::vector<std::uint8_t> garbage_;  // uniform bytes (corrupt frames)
   std::vector<float> lut_;             // exp(-q), q in [0, kLutQMax)
+  std::vector<float> profile_lut_;     // the stripe's profile (flat top, halo) by q = d^2 / 2 sigma^2
+  float profile_qmax_ = 0;             // profile_lut_ covers q in [0, profile_qmax_)
+  bool custom_profile_ = false;        // the stripe is drawn with profile_lut_, not lut_
+  const float* cur_lut_ = nullptr;     // the table raster_* use now (lut_ or profile_lut_)
+  float cur_qmax_ = 0, cur_lut_scale_ = 0;
+  int cur_lut_n_ = 0;
   std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
   std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in
   std::vector<std::int32_t> acc_;      // one row of the composition

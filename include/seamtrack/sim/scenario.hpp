@@ -6,6 +6,7 @@
 #include "seamtrack/config/schema_reader.hpp"
 #include "seamtrack/core/pose.hpp"
 #include "seamtrack/sim/faults.hpp"
+#include "seamtrack/sim/renderer.hpp"
 
 #include <cstdint>
 #include <optional>
@@ -24,7 +25,15 @@ struct WorkpieceSpec {
   std::vector<Vec3> seam_points_mm;  // base frame, >= 2 points, a cubic spline through them
 };
 
+/// imaging.realism: a set of defaults for the imaging keys (keys given in the file win).
+enum class ImagingPreset {
+  none,         // the defaults below
+  real_sensor,  // stripes whose statistics match the real sensor's images (docs/simulator.md)
+};
+const char* to_string(ImagingPreset p);
+
 struct ImagingSpec {
+  ImagingPreset realism = ImagingPreset::none;
   double spatter = 0;              // 0 none .. 1 heavy
   double arc_glare = 0;            // 0 .. 1
   double corrupt_frame_ratio = 0;  // probability that a frame is garbage
@@ -36,7 +45,20 @@ struct ImagingSpec {
   double stripe_width_px = 0;      // FWHM of the stripe; 0 = the cell's camera.sim.stripe_width_px
   double peak_gray = 320;          // above 255 saturates the stripe's core
   double background_gray = 6;      // mean gray of the unlit plates
+  // The real sensor's look (off by default; see ImagingParams).
+  StripeProfile stripe_profile = StripeProfile::gaussian;
+  double stripe_halo = 0;          // share of the peak in a skirt 3x as wide, 0 .. 0.5
+  double stripe_width_variation = 0;  // log-std of the width along the stripe, 0 .. 0.5
+  double speckle_contrast = 0;     // std/mean of the brightness along the stripe, 0 .. 1
+  double speckle_length_px = 6;    // its correlation length along the stripe
+  double speckle_grain = 0;        // per-pixel multiplicative grain std inside the stripe, 0 .. 1
+  double ghost_line = 0;           // relative brightness of a faint second line, 0 .. 1
+  double ghost_offset_px = -17;    // its offset in v (negative: above the stripe)
+  double ghost_width_px = 0;       // its FWHM; 0 = 1.6x the stripe's
 };
+
+/// The imaging keys' values of a preset (ImagingSpec{} for none).
+ImagingSpec imaging_preset(ImagingPreset p);
 
 struct StartSpec {
   Vec3 start_offset_mm = Vec3::Zero();  // torch start error relative to the true seam start (base frame)
