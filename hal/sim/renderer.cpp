@@ -79,6 +79,15 @@ std::size_t row_offset(std::uint64_t seed, std::uint64_t frame, std::uint64_t st
 
 double clamp_effect(double v) { return (std::isfinite(v) && v > 0) ? v : 0.0; }
 
+// The along-stripe table (smoothed N(0, 1), kSpeckleN + 2 entries) at entry offset + arc *
+// per_px, wrapping, linearly interpolated.
+float along_stripe(const std::vector<float>& table, double offset, float arc, double per_px) {
+  const double pos = std::fmod(offset + static_cast<double>(arc) * per_px, static_cast<double>(kSpeckleN));
+  const auto k = static_cast<std::size_t>(pos);
+  const auto fr = static_cast<float>(pos - static_cast<double>(k));
+  return table[k] * (1 - fr) + table[k + 1] * fr;
+}
+
 // Is profile point q (on segment seg) seen from the camera at c (both in section (y, z))?
 bool visible_from(const Vec2& c, const Vec2& q, int seg, std::span<const Vec2> prof) {
   const std::size_t n = prof.size();
@@ -859,11 +868,7 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
       const auto sp = static_cast<float>(std::sqrt(std::log1p(p_.speckle_contrast * p_.speckle_contrast)));
       for (int i = 0; i < n; ++i) {
         Sample& s = samples_[static_cast<std::size_t>(i)];
-        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
-        const auto k = static_cast<std::size_t>(pos);
-        const auto fr = static_cast<float>(pos - static_cast<double>(k));
-        const float g = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
-        s.amp *= std::exp(sp * g - 0.5f * sp * sp);
+        s.amp *= std::exp(sp * along_stripe(speckle_table_, off, s.arc, per_px) - 0.5f * sp * sp);
       }
     }
     if (p_.stripe_width_variation > 0) {
@@ -874,11 +879,7 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
       const auto sw = static_cast<float>(p_.stripe_width_variation);
       for (int i = 0; i < n; ++i) {
         Sample& s = samples_[static_cast<std::size_t>(i)];
-        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
-        const auto k = static_cast<std::size_t>(pos);
-        const auto fr = static_cast<float>(pos - static_cast<double>(k));
-        const float g = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
-        s.wf = std::clamp(std::exp(sw * g), 0.25f, 4.0f);
+        s.wf = std::clamp(std::exp(sw * along_stripe(speckle_table_, off, s.arc, per_px)), 0.25f, 4.0f);
       }
     }
     bool dropped = false;
@@ -970,10 +971,7 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
       const double per_px = 2.3 / 150.0;
       for (int i = 0; i < n; ++i) {
         Sample& s = samples_[static_cast<std::size_t>(i)];
-        const double pos = std::fmod(off + static_cast<double>(s.arc) * per_px, static_cast<double>(kSpeckleN));
-        const auto k = static_cast<std::size_t>(pos);
-        const auto fr = static_cast<float>(pos - static_cast<double>(k));
-        const float e = speckle_table_[k] * (1 - fr) + speckle_table_[k + 1] * fr;
+        const float e = along_stripe(speckle_table_, off, s.arc, per_px);
         s.v += dv;
         s.amp *= g * std::clamp(1.0f + 0.6f * e, 0.0f, 1.5f);
       }
@@ -1038,6 +1036,7 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
     truth.effects.arc_glare = true;
   }
   truth.effects.pixel_noise = p_.pixel_noise > 0;
+  if (p_.speckle_grain > 0) truth.effects.speckle = true;
 
   compose(frame_index, out, glare);
   if (truth.corrupt_kind == CorruptKind::torn) corrupt_frame(CorruptKind::torn, frame_index, out);

@@ -7,7 +7,8 @@
 // projected with the lens distortion, and drawn with a Gaussian cross-section: each pixel
 // takes the max over nearby polyline segments of peak * exp(-d^2 / 2 sigma^2), d = its
 // distance to the segment, so the intensity ridge lies on the projected curve. Values
-// above 255 saturate (flat top). Only the parts the camera sees are drawn (back-facing
+// above 255 saturate (flat top); ImagingParams::stripe_profile / stripe_halo change the
+// cross-section (same FWHM) for the real sensor's look. Only the parts the camera sees are drawn (back-facing
 // surfaces and parts behind another plate surface, with the workpiece taken locally as the
 // profile extruded along the seam tangent at the seam point).
 //
