@@ -1,5 +1,5 @@
 # Straight V-groove, no arc, with stripes that look like the real sensor's images
-# (docs/simulator.md, "What real stripes look like"): wider, grainy, only partly saturated
+# (docs/simulator.md, "What real stripes look like"): wider, lopsided, grainy, only partly saturated
 # stripes with a scattered-light skirt and a faint second line 17 px above, on a black
 # background. tests/unit/test_sim_realism.cpp checks the preset's statistics against the
 # 13 real images.

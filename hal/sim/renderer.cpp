@@ -219,6 +219,7 @@ void StripeRenderer::set_params(const ImagingParams& params) {
   p_.speckle_length_px = std::clamp(clamp_effect(p_.speckle_length_px), 0.5, 1000.0);
   p_.speckle_grain = std::min(clamp_effect(p_.speckle_grain), 1.0);
   p_.stripe_width_variation = std::min(clamp_effect(p_.stripe_width_variation), 1.0);
+  p_.stripe_skew = std::isfinite(p_.stripe_skew) ? std::clamp(p_.stripe_skew, -0.5, 0.5) : 0.0;
   p_.ghost_line = std::min(clamp_effect(p_.ghost_line), 1.0);
   p_.ghost_offset_px = std::isfinite(p_.ghost_offset_px) ? std::clamp(p_.ghost_offset_px, -1000.0, 1000.0) : 0.0;
   p_.ghost_width_px = std::min(clamp_effect(p_.ghost_width_px), 100.0);
@@ -254,6 +255,12 @@ void StripeRenderer::rebuild_profile_table() {
 }
 
 void StripeRenderer::use_stripe_profile(bool on) {
+  cur_fa_ = cur_fb_ = 1.0f;
+  if (on && p_.stripe_skew != 0) {
+    const double k = p_.stripe_skew;
+    cur_fa_ = static_cast<float>(1.0 / ((1 - k) * (1 - k)));
+    cur_fb_ = static_cast<float>(1.0 / ((1 + k) * (1 + k)));
+  }
   if (on && custom_profile_) {
     cur_lut_ = profile_lut_.data();
     cur_qmax_ = profile_qmax_;
@@ -446,8 +453,10 @@ void StripeRenderer::raster_disk(float u, float v, float amp, float inv2s2, floa
   const float* lut = cur_lut_;
   const float q_max = cur_qmax_;
   const float a32 = amp * kScale;
+  const float i2a = inv2s2 * cur_fa_, i2b = inv2s2 * cur_fb_;
   for (int y = y0; y <= y1; ++y) {
     const float dy = static_cast<float>(y) - v;
+    const float i2 = dy >= 0 ? i2b : i2a;
     const float half = std::sqrt(std::max(0.0f, r2 - dy * dy));
     const int x0 = std::max(0, static_cast<int>(std::ceil(u - half)));
     const int x1 = std::min(w_ - 1, static_cast<int>(std::floor(u + half)));
@@ -455,7 +464,7 @@ void StripeRenderer::raster_disk(float u, float v, float amp, float inv2s2, floa
     std::uint16_t* row = sig_.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w_);
     for (int x = x0; x <= x1; ++x) {
       const float dx = static_cast<float>(x) - u;
-      const float q = (dx * dx + dy * dy) * inv2s2;
+      const float q = (dx * dx + dy * dy) * i2;
       if (q >= q_max) continue;
       const float val = a32 * lut[static_cast<std::size_t>(q * lut_scale)];
       const auto iv = static_cast<std::uint16_t>(std::min(val, 65535.0f));
@@ -476,6 +485,7 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
   const float lut_scale = cur_lut_scale_;
   const float* lut = cur_lut_;
   const float q_max = cur_qmax_;
+  const float i2a = inv2s2 * cur_fa_, i2b = inv2s2 * cur_fb_;  // toward -v, +v
   // Amplitude linear along the segment: a32 at a, plus da32 per px of foot position.
   const float a32 = a.amp * kScale;
   const float da32 = (b.amp - a.amp) * kScale / len;
@@ -498,7 +508,7 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
       for (int x = x0; x <= x1; ++x) {
         const float px = static_cast<float>(x) - a.u;
         const float mu = px * nx + py * ny;
-        const float q = mu * mu * inv2s2;
+        const float q = mu * mu * (mu * ny >= 0 ? i2b : i2a);
         if (q >= q_max) continue;
         const float lam = std::clamp(px * tx + py * ty, 0.0f, len);
         const float val = (a32 + da32 * lam) * lut[static_cast<std::size_t>(q * lut_scale)];
@@ -527,7 +537,7 @@ void StripeRenderer::raster_segment(const Sample& a, const Sample& b, float inv2
       for (int y = y0; y <= y1; ++y) {
         const float py = static_cast<float>(y) - a.v;
         const float mu = px * nx + py * ny;
-        const float q = mu * mu * inv2s2;
+        const float q = mu * mu * (mu * ny >= 0 ? i2b : i2a);
         if (q >= q_max) continue;
         const float lam = std::clamp(px * tx + py * ty, 0.0f, len);
         const float val = (a32 + da32 * lam) * lut[static_cast<std::size_t>(q * lut_scale)];
@@ -558,7 +568,8 @@ void StripeRenderer::raster_polyline(const Sample* s, int n, float sigma) {
     }
     qmax = std::min(cur_qmax_ * (1.0f - 1e-4f), static_cast<float>(lo + 1) / cur_lut_scale_);
   }
-  const float radius = std::sqrt(qmax / inv2s2);
+  const float wide = std::min(cur_fa_, cur_fb_);  // the wider side (stripe_skew) sets the reach
+  const float radius = std::sqrt(qmax / (inv2s2 * wide));
   // The width at sample i (stripe_width_variation; wf = 1 is the polyline's sigma exactly).
   auto geometry = [&](int i, float& i2, float& rad) {
     if (s[i].wf == 1.0f) {
@@ -568,7 +579,7 @@ void StripeRenderer::raster_polyline(const Sample* s, int n, float sigma) {
     }
     const float sg = sigma * s[i].wf;
     i2 = 1.0f / (2.0f * sg * sg);
-    rad = std::sqrt(qmax / i2);
+    rad = std::sqrt(qmax / (i2 * wide));
   };
   auto starts = [&](int i) { return i == 0 || (s[i].flags & kStart) != 0; };
   auto ends = [&](int i) { return i + 1 >= n || (s[i + 1].flags & kStart) != 0; };

@@ -152,6 +152,10 @@ config::Schema build_schema() {
            "Variation of the stripe's width along it: log-std of a width factor correlated over "
            "about 100 px of stripe.")
       .def("0");
+  t.number("imaging.stripe_skew", "", -0.5, 0.5,
+           "Asymmetric cross-section: the half-widths are (1 - skew) above the ridge (toward -v) and "
+           "(1 + skew) below it (toward +v); the FWHM stays and the ridge stays on the line.")
+      .def("0");
   t.number("imaging.speckle_contrast", "", 0, 1,
            "Speckle along the stripe: std / mean of its brightness (log-normal), correlated over "
            "speckle_length_px; on top of speckle.")
@@ -423,6 +427,7 @@ class Loader {
         {"background_gray", &im.background_gray},
         {"stripe_halo", &im.stripe_halo},
         {"stripe_width_variation", &im.stripe_width_variation},
+        {"stripe_skew", &im.stripe_skew},
         {"speckle_contrast", &im.speckle_contrast},
         {"speckle_length_px", &im.speckle_length_px},
         {"speckle_grain", &im.speckle_grain},
@@ -534,6 +539,7 @@ ImagingSpec imaging_preset(ImagingPreset p) {
     im.stripe_profile = StripeProfile::flat_top;
     im.stripe_halo = 0.08;
     im.stripe_width_variation = 0.15;
+    im.stripe_skew = 0.4;
     im.speckle_contrast = 0.15;
     im.speckle_length_px = 20;
     im.speckle_grain = 0.25;

@@ -28,6 +28,7 @@ ImagingParams imaging_params(const config::CellConfig& cell, const Scenario& sc)
   p.stripe_profile = im.stripe_profile;
   p.stripe_halo = im.stripe_halo;
   p.stripe_width_variation = im.stripe_width_variation;
+  p.stripe_skew = im.stripe_skew;
   p.speckle_contrast = im.speckle_contrast;
   p.speckle_length_px = im.speckle_length_px;
   p.speckle_grain = im.speckle_grain;

@@ -31,6 +31,10 @@ struct StripeStats {
   // Cross-section shape: width at 80 % / width at 20 % of (peak - background), median.
   // A Gaussian gives 0.37; a flat top (a saturated core) more.
   double shape_ratio = 0;
+  // Asymmetry at 20 %: (below - above) / (below + above), the two half-widths from the peak
+  // row (below: toward +v), median over the columns (signed) and median of its size.
+  double asymmetry = 0;
+  double asymmetry_abs = 0;
   // Along the line: std / mean of the column's peak gray (mean of the 3 rows at the centre),
   // per window of 50 consecutive usable columns, median over the windows. Windows with more
   // than half their columns saturated are left out (a clipped line shows no speckle); NaN
@@ -175,7 +179,7 @@ inline StripeStats measure_stripe(const Gray8View& img) {
 
   // Width and shape: the column profile averaged over 5 columns (u-2 .. u+2).
   std::vector<double> prof(static_cast<std::size_t>(H));
-  std::vector<double> fwhm, ratio;
+  std::vector<double> fwhm, ratio, asym, asym_abs;
   std::vector<double> hw20(wz, -1);
   auto crossing = [&](int c, double level, int dir) -> double {
     // First v from c in direction dir where prof < level, interpolated; NaN if none in 60 px.
@@ -214,6 +218,12 @@ inline StripeStats measure_stripe(const Gray8View& img) {
     const double cosang = 1.0 / std::sqrt(1.0 + slope * slope);
     const double w50 = width_at(0.5), w80 = width_at(0.8), w20 = width_at(0.2);
     if (!std::isfinite(w50) || !std::isfinite(w80) || !std::isfinite(w20) || w20 <= 0) continue;
+    {
+      const double level = bg + 0.2 * (p - bg);
+      const double below = crossing(c, level, +1) - c, above = c - crossing(c, level, -1);
+      asym.push_back((below - above) / (below + above));
+      asym_abs.push_back(std::abs(asym.back()));
+    }
     fwhm.push_back(w50 * cosang);
     ratio.push_back(w80 / w20);
     hw20[static_cast<std::size_t>(u)] = w20 / 2;
@@ -225,6 +235,8 @@ inline StripeStats measure_stripe(const Gray8View& img) {
     st.fwhm_p90_px = quantile(fwhm, 0.9);
     st.fwhm_spread = (st.fwhm_p90_px - st.fwhm_p10_px) / st.fwhm_median_px;
     st.shape_ratio = quantile(ratio, 0.5);
+    st.asymmetry = quantile(asym, 0.5);
+    st.asymmetry_abs = quantile(asym_abs, 0.5);
   }
 
   // Speckle along u: windows of 50 consecutive usable columns.

@@ -85,6 +85,7 @@ const std::vector<Stat>& stats_checked() {
       {"fwhm_median_px", [](const StripeStats& x) { return x.fwhm_median_px; }},
       {"fwhm_spread", [](const StripeStats& x) { return x.fwhm_spread; }},
       {"shape_ratio_80_20", [](const StripeStats& x) { return x.shape_ratio; }},
+      {"asymmetry_20", [](const StripeStats& x) { return x.asymmetry; }},
       {"speckle_contrast", [](const StripeStats& x) { return x.speckle_contrast; }},
       {"speckle_contrast_9col", [](const StripeStats& x) { return x.speckle_contrast_smooth; }},
       {"saturated_share", [](const StripeStats& x) { return x.saturated_share; }},
@@ -174,8 +175,8 @@ double median_over(const std::vector<StripeStats>& frames, const Stat& s) {
 sim::ImagingSpec real_sensor() { return sim::imaging_preset(sim::ImagingPreset::real_sensor); }
 
 void print_row(const char* name, const StripeStats& s) {
-  std::printf("| %-22s | %5.2f | %4.2f | %4.2f | %5.3f | %5.3f | %4.2f | %5.0f | %5.0f | %4.1f | %4.2f | %4.2f | %4.2f | %4.0f |\n",
-              name, s.fwhm_median_px, s.fwhm_spread, s.shape_ratio, s.speckle_contrast, s.speckle_contrast_smooth,
+  std::printf("| %-22s | %5.2f | %4.2f | %4.2f | %5.2f | %5.3f | %5.3f | %4.2f | %5.0f | %5.0f | %4.1f | %4.2f | %4.2f | %4.2f | %4.0f |\n",
+              name, s.fwhm_median_px, s.fwhm_spread, s.shape_ratio, s.asymmetry, s.speckle_contrast, s.speckle_contrast_smooth,
               s.saturated_share, s.saturated_run_median_px, s.saturated_run_max_px, s.background_level,
               s.background_noise, s.ghost_share, s.ghost_relative, s.ghost_distance_px);
 }
@@ -185,7 +186,7 @@ void print_row(const char* name, const StripeStats& s) {
 // The table of docs/simulator.md (printed; checks only that the images are there and measurable).
 TEST(SimRealism, TheRealImagesAreMeasurable) {
   REQUIRE_REAL_IMAGES();
-  std::printf("| image | FWHM px | spread | w80/w20 | speckle | speckle 9col | sat share | sat run med | sat run max | bg | bg noise | ghost share | ghost rel | ghost dist px |\n");
+  std::printf("| image | FWHM px | spread | w80/w20 | asym | speckle | speckle 9col | sat share | sat run med | sat run max | bg | bg noise | ghost share | ghost rel | ghost dist px |\n");
   for (const auto& [name, st] : real_stats()) {
     print_row(name.c_str(), st);
     EXPECT_GE(st.columns, 900) << name << ": the stripe is not found in most columns";
@@ -198,16 +199,17 @@ TEST(SimRealism, TheRealImagesAreMeasurable) {
     med.fwhm_median_px = median_over(frames, stats_checked()[0]);
     med.fwhm_spread = median_over(frames, stats_checked()[1]);
     med.shape_ratio = median_over(frames, stats_checked()[2]);
-    med.speckle_contrast = median_over(frames, stats_checked()[3]);
-    med.speckle_contrast_smooth = median_over(frames, stats_checked()[4]);
-    med.saturated_share = median_over(frames, stats_checked()[5]);
-    med.saturated_run_median_px = median_over(frames, stats_checked()[6]);
+    med.asymmetry = median_over(frames, stats_checked()[3]);
+    med.speckle_contrast = median_over(frames, stats_checked()[4]);
+    med.speckle_contrast_smooth = median_over(frames, stats_checked()[5]);
+    med.saturated_share = median_over(frames, stats_checked()[6]);
+    med.saturated_run_median_px = median_over(frames, stats_checked()[7]);
     med.saturated_run_max_px = median_over(frames, {"", [](const StripeStats& x) { return x.saturated_run_max_px; }});
-    med.background_level = median_over(frames, stats_checked()[7]);
-    med.background_noise = median_over(frames, stats_checked()[8]);
-    med.ghost_share = median_over(frames, stats_checked()[9]);
-    med.ghost_relative = median_over(frames, stats_checked()[10]);
-    med.ghost_distance_px = median_over(frames, stats_checked()[11]);
+    med.background_level = median_over(frames, stats_checked()[8]);
+    med.background_noise = median_over(frames, stats_checked()[9]);
+    med.ghost_share = median_over(frames, stats_checked()[10]);
+    med.ghost_relative = median_over(frames, stats_checked()[11]);
+    med.ghost_distance_px = median_over(frames, stats_checked()[12]);
     print_row(label, med);
   }
   const auto ranges = real_ranges();
@@ -234,12 +236,12 @@ TEST(SimRealism, OldDefaultStripesMissTheRealSpeckleOrProfile) {
   const auto ranges = real_ranges();
   const auto frames = rendered(sim::ImagingSpec{});
   ASSERT_EQ(frames.size(), 12u);
-  const double speckle = median_over(frames, stats_checked()[3]);
-  const double speckle9 = median_over(frames, stats_checked()[4]);
+  const double speckle = median_over(frames, stats_checked()[4]);
+  const double speckle9 = median_over(frames, stats_checked()[5]);
   const double shape = median_over(frames, stats_checked()[2]);
   const double width = median_over(frames, stats_checked()[0]);
   std::printf("old defaults: speckle %.3f (real %.3f .. %.3f), 9-col %.3f, shape %.3f (real %.3f .. %.3f), FWHM %.2f\n",
-              speckle, ranges[3].lo, ranges[3].hi, speckle9, shape, ranges[2].lo, ranges[2].hi, width);
+              speckle, ranges[4].lo, ranges[4].hi, speckle9, shape, ranges[2].lo, ranges[2].hi, width);
   std::string outside;
   for (std::size_t i = 0; i < ranges.size(); ++i)
     if (!ranges[i].contains(median_over(frames, stats_checked()[i])))
@@ -247,12 +249,14 @@ TEST(SimRealism, OldDefaultStripesMissTheRealSpeckleOrProfile) {
   std::printf("old defaults: outside the real range (or not measurable):%s\n", outside.c_str());
   // The old stripe is clipped at 255 in nearly every column (peak 320 with 10 % speckle), so
   // no window of its line shows speckle at all: "not measurable" is outside the range.
-  EXPECT_TRUE(!ranges[3].contains(speckle) || !ranges[4].contains(speckle9) || !ranges[2].contains(shape))
+  EXPECT_TRUE(!ranges[4].contains(speckle) || !ranges[5].contains(speckle9) || !ranges[2].contains(shape))
       << "the old defaults' stripes already look real: the speckle and profile statistics do not tell them apart";
-  // And it differs in more than that: narrower, evenly wide, on a gray background.
+  // And it differs in more than that: narrower, evenly wide, on a gray background. (Its
+  // symmetric profile is inside the real range only because one image, test100, measures
+  // slightly negative.)
   EXPECT_FALSE(ranges[0].contains(width));
   EXPECT_FALSE(ranges[1].contains(median_over(frames, stats_checked()[1])));
-  EXPECT_FALSE(ranges[7].contains(median_over(frames, stats_checked()[7])));
+  EXPECT_FALSE(ranges[8].contains(median_over(frames, stats_checked()[8])));
 }
 
 TEST(SimRealism, TheScenarioFileUsesThePreset) {
@@ -314,6 +318,19 @@ TEST(SimRealismOptions, FlatTopAndHaloKeepTheWidthAndChangeTheShape) {
   EXPECT_NEAR(sf.shape_ratio, 0.61, 0.04);
   EXPECT_LT(sh.shape_ratio, sg.shape_ratio - 0.05);
   EXPECT_DOUBLE_EQ(sg.saturated_share, 0);
+}
+
+TEST(SimRealismOptions, SkewMakesTheLowerFlankLongerAndKeepsTheWidth) {
+  sim::ImagingSpec a = clean(), k = clean(), m = clean();
+  k.stripe_skew = 0.25;
+  m.stripe_skew = -0.25;
+  const StripeStats sa = one_frame(a), sk = one_frame(k), sm = one_frame(m);
+  std::printf("asymmetry / FWHM: none %.3f / %.2f, skew 0.25 %.3f / %.2f, skew -0.25 %.3f / %.2f\n", sa.asymmetry,
+              sa.fwhm_median_px, sk.asymmetry, sk.fwhm_median_px, sm.asymmetry, sm.fwhm_median_px);
+  EXPECT_NEAR(sa.asymmetry, 0, 0.02);
+  EXPECT_NEAR(sk.asymmetry, 0.25, 0.04);
+  EXPECT_NEAR(sm.asymmetry, -0.25, 0.04);
+  for (const StripeStats* s : {&sa, &sk, &sm}) EXPECT_NEAR(s->fwhm_median_px, 10.0, 0.4);
 }
 
 TEST(SimRealismOptions, SpeckleContrastIsAlongTheStripeAndGrainIsPerPixel) {
@@ -408,6 +425,7 @@ TEST(SimRealismScenario, NewKeysAreReadWithTheirDefaultsOff) {
   EXPECT_EQ(d.stripe_profile, sim::StripeProfile::gaussian);
   EXPECT_DOUBLE_EQ(d.stripe_halo, 0);
   EXPECT_DOUBLE_EQ(d.stripe_width_variation, 0);
+  EXPECT_DOUBLE_EQ(d.stripe_skew, 0);
   EXPECT_DOUBLE_EQ(d.speckle_contrast, 0);
   EXPECT_DOUBLE_EQ(d.speckle_length_px, 6);
   EXPECT_DOUBLE_EQ(d.speckle_grain, 0);
@@ -417,11 +435,13 @@ TEST(SimRealismScenario, NewKeysAreReadWithTheirDefaultsOff) {
   EXPECT_DOUBLE_EQ(d.peak_gray, 320);  // the old defaults are untouched
   EXPECT_DOUBLE_EQ(d.speckle, 0.1);
   const sim::ImagingSpec s = imaging_of(
-      "  stripe_profile: flat_top\n  stripe_halo: 0.1\n  stripe_width_variation: 0.2\n  speckle_contrast: 0.3\n"
+      "  stripe_profile: flat_top\n  stripe_halo: 0.1\n  stripe_width_variation: 0.2\n  stripe_skew: -0.3\n"
+      "  speckle_contrast: 0.3\n"
       "  speckle_length_px: 12\n  speckle_grain: 0.4\n  ghost_line: 0.2\n  ghost_offset_px: 25\n  ghost_width_px: 7\n");
   EXPECT_EQ(s.stripe_profile, sim::StripeProfile::flat_top);
   EXPECT_DOUBLE_EQ(s.stripe_halo, 0.1);
   EXPECT_DOUBLE_EQ(s.stripe_width_variation, 0.2);
+  EXPECT_DOUBLE_EQ(s.stripe_skew, -0.3);
   EXPECT_DOUBLE_EQ(s.speckle_contrast, 0.3);
   EXPECT_DOUBLE_EQ(s.speckle_length_px, 12);
   EXPECT_DOUBLE_EQ(s.speckle_grain, 0.4);
@@ -435,6 +455,7 @@ TEST(SimRealismScenario, NewKeysAreReadWithTheirDefaultsOff) {
   EXPECT_EQ(p.stripe_profile, sim::StripeProfile::flat_top);
   EXPECT_DOUBLE_EQ(p.stripe_halo, 0.1);
   EXPECT_DOUBLE_EQ(p.stripe_width_variation, 0.2);
+  EXPECT_DOUBLE_EQ(p.stripe_skew, -0.3);
   EXPECT_DOUBLE_EQ(p.speckle_contrast, 0.3);
   EXPECT_DOUBLE_EQ(p.speckle_length_px, 12);
   EXPECT_DOUBLE_EQ(p.speckle_grain, 0.4);
@@ -473,6 +494,7 @@ TEST(SimRealismScenario, BadValuesNameTheirKey) {
   single("  realism: photo\n", "s.yaml:6: imaging.realism: unknown preset 'photo' (expected one of: none, real_sensor)");
   single("  speckle_contrast: 2\n", "s.yaml:6: imaging.speckle_contrast: 2 is out of range (expected 0 … 1)");
   single("  stripe_halo: 0.7\n", "s.yaml:6: imaging.stripe_halo: 0.7 is out of range (expected 0 … 0.5)");
+  single("  stripe_skew: -0.6\n", "s.yaml:6: imaging.stripe_skew: -0.6 is out of range (expected -0.5 … 0.5)");
   single("  speckle_length_px: 0\n", "s.yaml:6: imaging.speckle_length_px: 0 is out of range (expected 0.5 … 200)");
   single("  ghost_line: 0.1\n  ghost_offset_px: 1\n",
          "s.yaml:7: imaging.ghost_offset_px: 1 px puts the ghost line on the stripe (expected at least 2 px either way "

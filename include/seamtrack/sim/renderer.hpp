@@ -67,6 +67,7 @@ struct ImagingParams {
   double speckle_length_px = 6;    // its correlation length along the stripe (px)
   double speckle_grain = 0;        // std of the per-pixel multiplicative grain inside the stripe (with speckle/2 in quadrature)
   double stripe_width_variation = 0;  // log-std of the stripe's width along it, correlated over ~kWidthLengthPx
+  double stripe_skew = 0;          // -0.5..0.5: half-widths (1 - k) toward -v and (1 + k) toward +v (same FWHM, the ridge stays)
   double ghost_line = 0;           // 0..1: brightness of a faint second line relative to the stripe
   double ghost_offset_px = -17;    // its offset in v from the stripe (negative: above it in the image)
   double ghost_width_px = 0;       // its FWHM; 0 = 1.6x the stripe's
@@ -198,6 +199,7 @@ class StripeRenderer {
   bool custom_profile_ = false;        // the stripe is drawn with profile_lut_, not lut_
   const float* cur_lut_ = nullptr;     // the table raster_* use now (lut_ or profile_lut_)
   float cur_qmax_ = 0, cur_lut_scale_ = 0;
+  float cur_fa_ = 1, cur_fb_ = 1;      // factors on 1 / 2 sigma^2 toward -v and +v (stripe_skew)
   int cur_lut_n_ = 0;
   std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
   std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in

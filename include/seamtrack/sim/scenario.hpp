@@ -49,6 +49,7 @@ struct ImagingSpec {
   StripeProfile stripe_profile = StripeProfile::gaussian;
   double stripe_halo = 0;          // share of the peak in a skirt 3x as wide, 0 .. 0.5
   double stripe_width_variation = 0;  // log-std of the width along the stripe, 0 .. 0.5
+  double stripe_skew = 0;          // half-widths (1 - k) above, (1 + k) below the ridge, -0.5 .. 0.5
   double speckle_contrast = 0;     // std/mean of the brightness along the stripe, 0 .. 1
   double speckle_length_px = 6;    // its correlation length along the stripe
   double speckle_grain = 0;        // per-pixel multiplicative grain std inside the stripe, 0 .. 1
