@@ -80,6 +80,12 @@ struct Stat {
   std::function<double(const StripeStats&)> get;
 };
 
+// Their order in stats_checked().
+enum StatIndex : std::size_t {
+  kFwhm, kSpread, kShape, kAsymmetry, kSpeckle, kSpeckle9, kSatShare, kSatRun, kBackground, kBackgroundNoise,
+  kGhostShare, kGhostRelative, kGhostDistance, kStatCount
+};
+
 const std::vector<Stat>& stats_checked() {
   static const std::vector<Stat> s = {
       {"fwhm_median_px", [](const StripeStats& x) { return x.fwhm_median_px; }},
@@ -99,6 +105,7 @@ const std::vector<Stat>& stats_checked() {
       {"ghost_distance_px",
        [](const StripeStats& x) { return x.ghost_share >= 0.05 ? x.ghost_distance_px : std::nan(""); }},
   };
+  EXPECT_EQ(s.size(), kStatCount);
   return s;
 }
 
@@ -196,20 +203,20 @@ TEST(SimRealism, TheRealImagesAreMeasurable) {
            {"rendered, old defaults", sim::ImagingSpec{}}, {"rendered, real_sensor", real_sensor()}}) {
     const auto frames = rendered(spec);
     StripeStats med;
-    med.fwhm_median_px = median_over(frames, stats_checked()[0]);
-    med.fwhm_spread = median_over(frames, stats_checked()[1]);
-    med.shape_ratio = median_over(frames, stats_checked()[2]);
-    med.asymmetry = median_over(frames, stats_checked()[3]);
-    med.speckle_contrast = median_over(frames, stats_checked()[4]);
-    med.speckle_contrast_smooth = median_over(frames, stats_checked()[5]);
-    med.saturated_share = median_over(frames, stats_checked()[6]);
-    med.saturated_run_median_px = median_over(frames, stats_checked()[7]);
+    med.fwhm_median_px = median_over(frames, stats_checked()[kFwhm]);
+    med.fwhm_spread = median_over(frames, stats_checked()[kSpread]);
+    med.shape_ratio = median_over(frames, stats_checked()[kShape]);
+    med.asymmetry = median_over(frames, stats_checked()[kAsymmetry]);
+    med.speckle_contrast = median_over(frames, stats_checked()[kSpeckle]);
+    med.speckle_contrast_smooth = median_over(frames, stats_checked()[kSpeckle9]);
+    med.saturated_share = median_over(frames, stats_checked()[kSatShare]);
+    med.saturated_run_median_px = median_over(frames, stats_checked()[kSatRun]);
     med.saturated_run_max_px = median_over(frames, {"", [](const StripeStats& x) { return x.saturated_run_max_px; }});
-    med.background_level = median_over(frames, stats_checked()[8]);
-    med.background_noise = median_over(frames, stats_checked()[9]);
-    med.ghost_share = median_over(frames, stats_checked()[10]);
-    med.ghost_relative = median_over(frames, stats_checked()[11]);
-    med.ghost_distance_px = median_over(frames, stats_checked()[12]);
+    med.background_level = median_over(frames, stats_checked()[kBackground]);
+    med.background_noise = median_over(frames, stats_checked()[kBackgroundNoise]);
+    med.ghost_share = median_over(frames, stats_checked()[kGhostShare]);
+    med.ghost_relative = median_over(frames, stats_checked()[kGhostRelative]);
+    med.ghost_distance_px = median_over(frames, stats_checked()[kGhostDistance]);
     print_row(label, med);
   }
   const auto ranges = real_ranges();
@@ -236,12 +243,12 @@ TEST(SimRealism, OldDefaultStripesMissTheRealSpeckleOrProfile) {
   const auto ranges = real_ranges();
   const auto frames = rendered(sim::ImagingSpec{});
   ASSERT_EQ(frames.size(), 12u);
-  const double speckle = median_over(frames, stats_checked()[4]);
-  const double speckle9 = median_over(frames, stats_checked()[5]);
-  const double shape = median_over(frames, stats_checked()[2]);
-  const double width = median_over(frames, stats_checked()[0]);
+  const double speckle = median_over(frames, stats_checked()[kSpeckle]);
+  const double speckle9 = median_over(frames, stats_checked()[kSpeckle9]);
+  const double shape = median_over(frames, stats_checked()[kShape]);
+  const double width = median_over(frames, stats_checked()[kFwhm]);
   std::printf("old defaults: speckle %.3f (real %.3f .. %.3f), 9-col %.3f, shape %.3f (real %.3f .. %.3f), FWHM %.2f\n",
-              speckle, ranges[4].lo, ranges[4].hi, speckle9, shape, ranges[2].lo, ranges[2].hi, width);
+              speckle, ranges[kSpeckle].lo, ranges[kSpeckle].hi, speckle9, shape, ranges[kShape].lo, ranges[kShape].hi, width);
   std::string outside;
   for (std::size_t i = 0; i < ranges.size(); ++i)
     if (!ranges[i].contains(median_over(frames, stats_checked()[i])))
@@ -249,14 +256,14 @@ TEST(SimRealism, OldDefaultStripesMissTheRealSpeckleOrProfile) {
   std::printf("old defaults: outside the real range (or not measurable):%s\n", outside.c_str());
   // The old stripe is clipped at 255 in nearly every column (peak 320 with 10 % speckle), so
   // no window of its line shows speckle at all: "not measurable" is outside the range.
-  EXPECT_TRUE(!ranges[4].contains(speckle) || !ranges[5].contains(speckle9) || !ranges[2].contains(shape))
+  EXPECT_TRUE(!ranges[kSpeckle].contains(speckle) || !ranges[kSpeckle9].contains(speckle9) || !ranges[kShape].contains(shape))
       << "the old defaults' stripes already look real: the speckle and profile statistics do not tell them apart";
   // And it differs in more than that: narrower, evenly wide, on a gray background. (Its
   // symmetric profile is inside the real range only because one image, test100, measures
   // slightly negative.)
-  EXPECT_FALSE(ranges[0].contains(width));
-  EXPECT_FALSE(ranges[1].contains(median_over(frames, stats_checked()[1])));
-  EXPECT_FALSE(ranges[8].contains(median_over(frames, stats_checked()[8])));
+  EXPECT_FALSE(ranges[kFwhm].contains(width));
+  EXPECT_FALSE(ranges[kSpread].contains(median_over(frames, stats_checked()[kSpread])));
+  EXPECT_FALSE(ranges[kBackground].contains(median_over(frames, stats_checked()[kBackground])));
 }
 
 TEST(SimRealism, TheScenarioFileUsesThePreset) {
