@@ -1,6 +1,6 @@
 # Straight V-groove, no arc, with stripes that look like the real sensor's images
 # (docs/simulator.md, "What real stripes look like"): wider, lopsided, grainy, only partly saturated
-# stripes with a scattered-light skirt and a faint second line 22 px above, on a black
+# stripes with a scattered-light skirt and a faint second line 35 px above (over part of it), on a black
 # background. tests/unit/test_sim_realism.cpp checks the preset's statistics against the
 # 13 real images.
 #   seamtrack render --config config/sim-cell.yaml --scenario config/scenarios/real-sensor-look.yaml --out /tmp/frames

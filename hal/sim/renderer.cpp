@@ -973,8 +973,8 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
     use_stripe_profile(false);
     if (p_.ghost_line > 0 && n > 1) {
       // A faint second line: the drawn stripe shifted in v, dimmer and (by default) wider.
-      // Its brightness wanders along it (a smooth factor 0 .. 1.5 over about 150 px), so in
-      // places it fades out, as the real ones do.
+      // Its brightness wanders along it (a smooth factor 0 .. 1.5, correlated over about
+      // 150 px, zero over about two thirds of the stripe): real second lines cover a part.
       const auto dv = static_cast<float>(p_.ghost_offset_px);
       const auto g = static_cast<float>(p_.ghost_line);
       Rng rng(p_.seed, frame_index, kStreamGhost);
@@ -984,7 +984,7 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
         Sample& s = samples_[static_cast<std::size_t>(i)];
         const float e = along_stripe(speckle_table_, off, s.arc, per_px);
         s.v += dv;
-        s.amp *= g * std::clamp(1.0f + 0.6f * e, 0.0f, 1.5f);
+        s.amp *= g * std::clamp(1.5f * (e - 0.4f), 0.0f, 1.5f);
       }
       const float gs = p_.ghost_width_px > 0
                            ? static_cast<float>(p_.ghost_width_px / (2.0 * std::sqrt(2.0 * std::log(2.0))))

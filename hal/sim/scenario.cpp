@@ -540,11 +540,11 @@ ImagingSpec imaging_preset(ImagingPreset p) {
     im.stripe_halo = 0.08;
     im.stripe_width_variation = 0.15;
     im.stripe_skew = 0.4;
-    im.speckle_contrast = 0.15;
+    im.speckle_contrast = 0.2;
     im.speckle_length_px = 20;
     im.speckle_grain = 0.25;
     im.ghost_line = 0.12;
-    im.ghost_offset_px = -22;
+    im.ghost_offset_px = -35;
     im.ghost_width_px = 6;
   }
   return im;

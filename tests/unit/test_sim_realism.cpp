@@ -219,9 +219,19 @@ TEST(SimRealism, TheRealImagesAreMeasurable) {
     med.ghost_distance_px = median_over(frames, stats_checked()[kGhostDistance]);
     print_row(label, med);
   }
+  // The ranges, the real images' quartiles, and where the preset's median lies.
   const auto ranges = real_ranges();
-  for (std::size_t i = 0; i < ranges.size(); ++i)
-    std::printf("  real range %-24s %8.3f .. %8.3f\n", stats_checked()[i].name, ranges[i].lo, ranges[i].hi);
+  const auto preset = rendered(real_sensor());
+  for (std::size_t i = 0; i < ranges.size(); ++i) {
+    std::vector<double> v;
+    for (const auto& [name, st] : real_stats())
+      if (std::isfinite(stats_checked()[i].get(st))) v.push_back(stats_checked()[i].get(st));
+    const double q1 = test::stripe_stats_detail::quantile(v, 0.25), q3 = test::stripe_stats_detail::quantile(v, 0.75);
+    const double m = median_over(preset, stats_checked()[i]);
+    std::printf("  real range %-24s %8.3f .. %8.3f, quartiles %8.3f .. %8.3f; real_sensor %8.3f%s\n",
+                stats_checked()[i].name, ranges[i].lo, ranges[i].hi, q1, q3, m,
+                m >= q1 && m <= q3 ? "" : "  (outside the quartiles)");
+  }
 }
 
 TEST(SimRealism, RealSensorPresetStripesHaveTheRealImagesStatistics) {
@@ -379,7 +389,7 @@ TEST(SimRealismOptions, GhostLineAtItsOffsetAndBrightness) {
   std::printf("ghost share / relative / distance: off %.2f, on %.2f / %.3f / %.1f px\n", sa.ghost_share, sg.ghost_share,
               sg.ghost_relative, sg.ghost_distance_px);
   EXPECT_LT(sa.ghost_share, 0.02);
-  EXPECT_GT(sg.ghost_share, 0.3);  // it fades out in places
+  EXPECT_GT(sg.ghost_share, 0.1);  // it covers a part of the stripe (a third or so)
   EXPECT_NEAR(sg.ghost_distance_px, 30, 1.5);
   EXPECT_GT(sg.ghost_relative, 0.1);
   EXPECT_LT(sg.ghost_relative, 0.4);
