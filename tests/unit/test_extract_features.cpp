@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <numbers>
 #include <optional>
 #include <random>
@@ -835,6 +836,15 @@ bool barycentre(const std::string& file, CenterLine& line) {
   return true;
 }
 
+// The real images are missing: a failure in CI (CI=true), a loud skip elsewhere.
+void missing_real_data() {
+  const char* ci = std::getenv("CI");
+  if (ci != nullptr && std::string(ci) == "true") {
+    FAIL() << "CI=true and ../shared/data/real-stripes is missing";
+  }
+  GTEST_SKIP() << "*** ../shared/data/real-stripes not found: SKIPPED ***";
+}
+
 std::string real(const char* f) {
   return std::string(SEAMTRACK_SOURCE_DIR) + "/../shared/data/real-stripes/" + f;
 }
@@ -866,14 +876,14 @@ TEST(FeaturesRealImages, EveryImageGivesAnAnswerOrAReason) {
       EXPECT_GT(out.total_length_px, 500.f) << f;
     }
   }
-  if (read == 0) GTEST_SKIP() << "data/real-stripes not found";
+  if (read == 0) missing_real_data();
 }
 
 // test107: an inside corner, with a fainter reflected line leaving the corner. The corner is
 // where the two bright lines meet, at about (627, 702) (read off the image).
 TEST(FeaturesRealImages, InsideCornerOfTest107) {
   CenterLine line;
-  if (!barycentre(real("test107.png"), line)) GTEST_SKIP() << "data/real-stripes not found";
+  if (!barycentre(real("test107.png"), line)) return missing_real_data();
   FeatureExtractor fx(Joint::fillet, line.width);
   JointFeatures out;
   ASSERT_TRUE(fx.extract(line, out)) << out.reason;
