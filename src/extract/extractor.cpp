@@ -77,6 +77,13 @@ const ExtractResult& Extractor::process(const GrayView& img) {
   r.line = &line_;
 
   line_x_.extract(img, have_prior_ ? &prior_ : nullptr, line_);
+  // While tracking, the prediction is the features' prior: of candidates a frame scores alike,
+  // the one on the track wins (the gate below still refuses an answer off it).
+  if (kf_.initialised() && have_prior_) {
+    features_.set_prior(r.predicted_px, p_.max_seam_jump_px + 3 * kf_.position_sigma_px());
+  } else {
+    features_.clear_prior();
+  }
   features_.extract(line_, r.features);
   if (!r.features.valid) {
     r.reason = r.features.reason;

@@ -542,6 +542,7 @@ bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
           c.er.y() = -c.er.y();
           c.p0.y() = -c.p0.y();
         }
+        c.score *= prior_weight(c.p0);  // the previous frames' seam point chooses
         // The same feature from several windows counts once (the best window).
         if (best.score > 0 && std::abs(c.p0.x() - best.p0.x()) <= 30) {
           if (c.score > best.score) {

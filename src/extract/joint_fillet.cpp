@@ -407,6 +407,7 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
         c.R = mirrored(c.R);
         c.p0.y() = -c.p0.y();
       }
+      c.score *= prior_weight(c.p0);  // the previous frames' seam point chooses
       // The same corner found from two candidates counts once.
       if (have_best && (c.p0 - best.p0).norm() <= 10) {
         if (c.score > best.score) {

@@ -172,6 +172,19 @@ class FeatureExtractor {
   void set_sensor(const SensorModel* sensor) { sensor_ = sensor; }
   const SensorModel* sensor() const { return sensor_; }
 
+  /// Optional, per frame: where the previous frames put the seam point (the tracker's
+  /// prediction) and how far from it the answer may be (RTTW eq. 16's prior, used on the
+  /// features). The models that search (fillet, butt's search) weigh a candidate farther than
+  /// radius_px from it by kFarFromPriorWeight, so time chooses between candidates that a
+  /// single frame scores alike. clear_prior(): none (a cold frame).
+  void set_prior(const Vec2& seam_px, double radius_px) {
+    prior_px_ = seam_px;
+    prior_radius_px_ = radius_px;
+    has_prior_ = true;
+  }
+  void clear_prior() { has_prior_ = false; }
+  static constexpr double kFarFromPriorWeight = 0.5;
+
   /// Finds the joint in the centre line. Never a confident wrong answer: when the shape does
   /// not fit the joint model, out.valid = false with a reason. Returns out.valid.
   bool extract(const CenterLine& line, JointFeatures& out);
@@ -199,6 +212,12 @@ class FeatureExtractor {
   Joint joint_;
   FeatureParams p_;
   const SensorModel* sensor_ = nullptr;
+  bool has_prior_ = false;
+  Vec2 prior_px_ = Vec2::Zero();
+  double prior_radius_px_ = 0;
+  double prior_weight(const Vec2& p) const {
+    return has_prior_ && (p - prior_px_).norm() > prior_radius_px_ ? kFarFromPriorWeight : 1.0;
+  }
   GrayView img_{};  // the centre line's frame during extract() (empty: centre line only)
   const CenterLine* line_ = nullptr;  // the centre line during extract() (its peaks)
   int max_width_ = 0;
