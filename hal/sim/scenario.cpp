@@ -84,6 +84,11 @@ config::Schema build_schema() {
     t.number(pre + "thickness_mm", "mm", 0.5, 50,
              "Plate thickness (v_groove, butt) or the top sheet's (lap); not for fillet.")
         .def("5");
+    t.number(pre + "hi_lo_mm", "mm", -20, 20,
+             "v_groove: hi-lo misalignment, the +B plate (the simulator's _r side) this much higher "
+             "than the -B plate, each moved by half of it (the seam point stays on the seam); "
+             "|hi_lo_mm| less than thickness_mm.")
+        .def("0");
     t.number(pre + "plate_width_mm", "mm", 5, 200,
              "Width of each plate either side of the seam; wider than the groove's top half-width "
              "(v_groove), more than 5 (the feature points' distance) otherwise.")
@@ -215,6 +220,7 @@ class Loader {
     const auto angle = r.number("groove_angle_deg");
     const auto gap = r.number("root_gap_mm");
     const auto thickness = r.number("thickness_mm");
+    const auto hi_lo = r.number("hi_lo_mm");
     const auto width = r.number("plate_width_mm");
     auto up = r.vec3("up");
     if (up && !(up->norm() > 1e-9)) {
@@ -274,12 +280,21 @@ class Loader {
                                       " (expected it only with v_groove, butt or lap)");
         w.thickness_mm = 0;
       }
+      if (*joint == JointType::v_groove) {
+        if (hi_lo) w.hi_lo_mm = *hi_lo;
+      } else if (r.has("hi_lo_mm")) {
+        r.error("hi_lo_mm", "does not apply to joint type " + jt + " (expected it only with v_groove)");
+      }
     }
     if (ctx_->error_count() != errors_before || !joint || !width || !up || !points)
       return std::nullopt;
 
     // Checks across keys, on valid values only.
     const double feature_mm = JointSpec{}.feature_distance_mm;
+    if (w.joint == JointType::v_groove && !(std::abs(w.hi_lo_mm) < w.thickness_mm))
+      r.error("hi_lo_mm", config::format_short(w.hi_lo_mm) +
+                              " mm is too large for the plate (expected |hi_lo_mm| less than thickness_mm = " +
+                              config::format_short(w.thickness_mm) + " mm)");
     if (w.joint == JointType::v_groove) {
       const double top = w.root_gap_mm / 2 + w.thickness_mm * std::tan(w.groove_angle_rad / 2);
       if (!(w.plate_width_mm > top))
@@ -314,6 +329,7 @@ class Loader {
     js.groove_angle_rad = w.groove_angle_rad;
     js.root_gap_mm = w.root_gap_mm;
     js.thickness_mm = w.thickness_mm;
+    js.hi_lo_mm = w.hi_lo_mm;
     js.plate_half_width_mm = w.plate_width_mm;
     const WorkpieceResult wp = Workpiece::create(std::move(*curve.curve), js, w.up);
     if (!wp.ok()) {

@@ -148,6 +148,7 @@ std::optional<Workpiece> build_workpiece(const WorkpieceSpec& w, const std::stri
   js.groove_angle_rad = w.groove_angle_rad;
   js.root_gap_mm = w.root_gap_mm;
   js.thickness_mm = w.thickness_mm;
+  js.hi_lo_mm = w.hi_lo_mm;
   js.plate_half_width_mm = w.plate_width_mm;
   WorkpieceResult wp = Workpiece::create(std::move(*curve.curve), js, w.up);
   if (!wp.ok()) {

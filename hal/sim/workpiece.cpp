@@ -88,7 +88,7 @@ JointSpec JointSpec::from_config(const config::JointConfig& j) {
 
 std::string JointSpec::validate() const {
   using config::JointType;
-  if (!finite_all({groove_angle_rad, root_gap_mm, thickness_mm, plate_half_width_mm,
+  if (!finite_all({groove_angle_rad, root_gap_mm, thickness_mm, hi_lo_mm, plate_half_width_mm,
                    feature_distance_mm, stripe_step_mm})) {
     return "joint parameters must be finite numbers";
   }
@@ -97,9 +97,14 @@ std::string JointSpec::validate() const {
   if (!(stripe_step_mm > 0)) return "stripe_step_mm must be > 0";
   if (root_gap_mm < 0) return "root_gap_mm must be >= 0";
   const double w = plate_half_width_mm;
+  if (hi_lo_mm != 0 && type != JointType::v_groove) return "hi_lo_mm applies to v_groove only";
   switch (type) {
     case JointType::v_groove: {
       if (!(thickness_mm > 0)) return "v_groove: thickness_mm must be > 0";
+      if (!(std::abs(hi_lo_mm) < thickness_mm)) {
+        return "v_groove: |hi_lo_mm| " + num(std::abs(hi_lo_mm)) + " must be less than thickness_mm " +
+               num(thickness_mm);
+      }
       if (!(groove_angle_rad > 0 && groove_angle_rad < 170 * kDeg)) {
         return "v_groove: groove angle must be in (0, 170) deg (got " +
                num(groove_angle_rad / kDeg) + ")";
@@ -198,18 +203,39 @@ std::string Workpiece::build() {
   switch (joint_.type) {
     case JointType::v_groove: {
       const double a = g / 2 + t * std::tan(joint_.groove_angle_rad / 2);
-      vtx(-w, 0);
-      const int tel = vtx(-a, 0);
+      // Hi-lo: the -B plate h/2 lower, the +B plate h/2 higher; the root's step (the +B
+      // plate's root face above the backing, or the backing's below the -B plate's root) is
+      // a wall at the gap's +B side.
+      const double h = joint_.hi_lo_mm, lo = -h / 2, hi = h / 2;
+      vtx(-w, lo);
+      const int tel = vtx(-a, lo);
       int teb;
+      const double zb = -t + std::min(lo, hi);  // the backing, under the lower plate's root
       if (g > 0) {
-        vtx(-g / 2, -t);
-        teb = vtx(0, -t);
-        vtx(g / 2, -t);
+        vtx(-g / 2, -t + lo);
+        if (h > 0) {
+          teb = vtx(0, zb);
+          vtx(g / 2, zb);
+          vtx(g / 2, -t + hi);
+        } else if (h < 0) {
+          vtx(-g / 2, zb);
+          teb = vtx(0, zb);
+          vtx(g / 2, zb);
+        } else {
+          teb = vtx(0, -t);
+          vtx(g / 2, -t);
+        }
+      } else if (h > 0) {
+        teb = vtx(0, -t + lo);
+        vtx(0, -t + hi);
+      } else if (h < 0) {
+        vtx(0, -t + lo);
+        teb = vtx(0, -t + hi);
       } else {
         teb = vtx(0, -t);
       }
-      const int ter = vtx(a, 0);
-      vtx(w, 0);
+      const int ter = vtx(a, hi);
+      vtx(w, hi);
       seam_name_ = "Te_c";
       name_vertex("Te_l", tel);
       name_vertex("Te_r", ter);

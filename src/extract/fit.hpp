@@ -625,4 +625,46 @@ inline FittedLine face_fitted(const Vec2& a, const Vec2& b, int rows) {
 // Metric constructions (exact with a sensor model, image approximations without).
 
 
+// ---------------------------------------------------------------------------------------
+// Quadratic fits (v_groove: a plate's stripe far from the groove, curved when the seam bends).
+
+// v = a + b x + c x^2 with x = (u - u0) / 100 (scaled for the normal equations).
+struct Quad {
+  double u0 = 0, a = 0, b = 0, c = 0;
+  bool ok = false;
+  double v(double u) const {
+    const double x = (u - u0) * 0.01;
+    return a + x * (b + x * c);
+  }
+};
+
+// Least squares quadratic over the points i in [i0, i1) with pred(i); false with fewer than
+// `min_pts` (>= 3) of them or a singular system.
+template <class Pred>
+bool fit_quad(const Pts& p, int i0, int i1, double u0, int min_pts, Pred pred, Quad& q) {
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d y = Eigen::Vector3d::Zero();
+  int cnt = 0;
+  for (int i = std::max(0, i0); i < std::min(p.n, i1); ++i) {
+    if (!pred(i)) continue;
+    const double x = (p.u[i] - u0) * 0.01;
+    const Eigen::Vector3d f(1.0, x, x * x);
+    M += f * f.transpose();
+    y += p.v[i] * f;
+    ++cnt;
+  }
+  q.ok = false;
+  if (cnt < std::max(3, min_pts)) return false;
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(M);
+  if (ldlt.info() != Eigen::Success) return false;
+  const Eigen::Vector3d c = ldlt.solve(y);
+  if (!c.allFinite()) return false;
+  q.u0 = u0;
+  q.a = c(0);
+  q.b = c(1);
+  q.c = c(2);
+  q.ok = true;
+  return true;
+}
+
 }  // namespace seamtrack::extract::detail

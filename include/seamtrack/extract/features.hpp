@@ -86,6 +86,30 @@ struct FeatureParams {
                                       // most this much (in the laser plane with the sensor
                                       // model; without it, through depth_aspect and 3x this
                                       // bound); 0: no check
+  float max_oblique_asymmetry_deg = 18;  // ... or this much when both bevels are straight (rms
+                                      // at most max(0.3 px, 1.5x the top surface's)): a laser
+                                      // plane cutting a bending seam obliquely (yaw and pitch
+                                      // together) shears the section, up to ~16 deg on the
+                                      // strongly bent seam; a ghost replacing part of a bevel
+                                      // bends it. Within the bound the asymmetry lowers the score
+  // v_groove search (issue 20): every valley at least kMinGrooveDepthPx deep below the
+  // stripe's shallowest points within vgroove_search_px on both sides is a candidate (the
+  // deepest vgroove_max_candidates, in each orientation tried); each is fitted locally (the
+  // top surface on windows next to its bevel edges, so curved plates do not matter) and
+  // scored against the template; the best answers when its score reaches vgroove_min_score
+  // and beats every other distinct groove by vgroove_min_margin.
+  int vgroove_search_px = 300;        // the widest groove's half width + a top-surface window
+  int vgroove_max_candidates = 4;
+  float max_hi_lo_px = 12;            // hi-lo misalignment allowed on top of max_outer_offset_px
+                                      // (the reference sensor: 4.2 px per mm, ~2.9 mm)
+  float vgroove_min_score = 0.3f;
+  float vgroove_min_margin = 0.1f;
+  float groove_angle_deg = 0;         // expected included angle (in the laser plane: needs the
+                                      // sensor model), 0 = unknown: any in 20..150 deg
+  float groove_angle_tolerance_deg = 15;
+  int vgroove_max_outlier_run = 8;    // next to the groove's corners, runs of at most this many
+                                      // points off the model (spatter touching the stripe) are
+                                      // outliers left out, not stray structure
   // Line fitting, all joints: robust fits (deterministic MSAC, then least squares v = f(u)
   // on the inliers), refined on windows of local_fit_px columns next to each feature point,
   // leaving corner_margin_px out next to a corner.

@@ -19,6 +19,7 @@ struct WorkpieceSpec {
   double groove_angle_rad = 0;  // v_groove: included groove angle; fillet: angle between the plates
   double root_gap_mm = 0;       // v_groove, butt
   double thickness_mm = 0;      // v_groove, butt: plate; lap: top plate
+  double hi_lo_mm = 0;          // v_groove: the +B plate this much higher (JointSpec::hi_lo_mm)
   double plate_width_mm = 40;   // half-width of the plates either side of the seam
   Vec3 up{0, 0, 1};             // base-frame direction out of the material, toward the torch
   std::vector<Vec3> seam_points_mm;  // base frame, >= 2 points, a cubic spline through them

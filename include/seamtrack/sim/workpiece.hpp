@@ -40,6 +40,10 @@ struct JointSpec {
   double groove_angle_rad = 1.0471975511965976;
   double root_gap_mm = 0;     // v_groove, butt
   double thickness_mm = 10;   // v_groove, butt; lap: the upper sheet
+  /// v_groove: hi-lo misalignment, the +B plate (the simulator's "_r" side) this much higher
+  /// along N than the -B plate; each plate is moved by half of it, so the seam point (the
+  /// midpoint of the bevels' top edges) stays on the seam curve. |hi_lo_mm| < thickness_mm.
+  double hi_lo_mm = 0;
   double plate_half_width_mm = 40;   // W: the profile spans |y| <= W (fillet: W along each plate)
   double feature_distance_mm = 5;    // p1, p2: 3D distance from their reference (MULTI 3.1.1)
   double stripe_step_mm = 2;         // stripe points between vertices at most this far apart

@@ -1,0 +1,278 @@
+// The V-groove model's search (issue 20): the top surface fitted next to the groove, the
+// candidate grooves scored against the template, either orientation of the image. Frames
+// rendered by the simulated cell (fixed seeds) through config/sim-cell.yaml's camera, seen
+// as the closed loop sees them (the torch at the cell's pitch and travel angle), against the
+// simulator's ground truth; and the new scenarios in closed loop.
+#include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/core/posture.hpp"
+#include "seamtrack/extract/extractor.hpp"
+#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/sim/random.hpp"
+#include "seamtrack/sim/scenario.hpp"
+#include "seamtrack/sim/sim_cell.hpp"
+#include "seamtrack/sim/workpiece.hpp"
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+#include <vector>
+
+using namespace seamtrack;
+
+namespace {
+
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
+sim::Scenario scenario(const std::string& name) {
+  const auto r = sim::load_scenario(std::string(SEAMTRACK_SOURCE_DIR) + "/config/scenarios/" + name);
+  EXPECT_TRUE(r.ok()) << name << " does not load";
+  return r.scenario.value_or(sim::Scenario{});
+}
+
+/// The torch where the closed loop holds it: on the seam at s, at the cell's pitch and travel
+/// angle (tracking_target), displaced by (lateral, height) mm.
+Transform tracking_pose(const config::CellConfig& cfg, const sim::SimCell& cell, double s, double lateral_mm,
+                        double height_mm) {
+  const TorchAngles a{cfg.tracking.travel_angle_rad, cfg.tracking.work_angle_rad, cfg.tracking.pitch_mm};
+  Transform p = tracking_target(cell.tool_pose_on_seam(s), a);
+  const Mat3 r = p.linear();
+  p.translation() += lateral_mm * r.col(1) - height_mm * r.col(2);
+  return p;
+}
+
+struct FrameStats {
+  int good = 0;       // frames that show the joint (visible, not corrupt, joint not holed)
+  int valid = 0;      // ... answered
+  int far_off = 0;    // ... answered more than 3 px off the truth
+  int bad_other = 0;  // corrupt or joint-hidden frames answered more than 3 px off
+  double max_px = 0;
+  std::vector<double> err;
+  std::map<std::string, int> reasons;
+  double share() const { return good > 0 ? static_cast<double>(valid) / good : 0.0; }
+  double median() const {
+    if (err.empty()) return 0;
+    std::vector<double> e = err;
+    std::sort(e.begin(), e.end());
+    return e[e.size() / 2];
+  }
+};
+
+/// A hole or a shifted stretch covers the joint (±zone px around the true seam point): no
+/// extractor can see it; such frames, like corrupt ones, must be refused or answered right.
+bool joint_hidden(const sim::FrameTruth& t, double zone_px) {
+  const double u0 = t.seam_px.x() - zone_px, u1 = t.seam_px.x() + zone_px;
+  auto covers = [&](const sim::StripeStretch& st) {
+    const double a = std::min(st.from_px.x(), st.to_px.x()), b = std::max(st.from_px.x(), st.to_px.x());
+    return b > a && b >= u0 && a <= u1;
+  };
+  for (int i = 0; i < t.effects.holes && i < sim::kMaxHoles; ++i) {
+    if (covers(t.holes[static_cast<std::size_t>(i)])) return true;
+  }
+  return t.effects.jump && covers(t.jump);
+}
+
+/// n frames along the seam, processed as one sequence (ROI tracking, prior, Kalman gate: as
+/// the daemon does), the torch wandering ±1.5 mm sideways and ±0.8 mm in height around the
+/// tracking pose; with the cell's sensor model.
+FrameStats run_sequence(const sim::Scenario& sc, int n, const char* what) {
+  const config::CellConfig cfg = test::sim_cell();
+  hal::ManualClock clock(0);
+  std::string err;
+  auto cell = sim::SimCell::create(cfg, sc, clock, err);
+  EXPECT_TRUE(cell) << err;
+  FrameStats st;
+  if (!cell) return st;
+  hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
+  extract::Extractor x(extract::Joint::v_groove, img.width, img.height, {}, cfg.calibration.sensor_model());
+  const double len = cell->workpiece().curve().length();
+  for (int k = 0; k < n; ++k) {
+    const double s = 5 + (len - 70) * k / n;
+    const double lat = 1.5 * std::sin(k * 0.037), h = 0.8 * std::sin(k * 0.023 + 1);
+    sim::FrameTruth t;
+    cell->render_at(tracking_pose(cfg, *cell, s, lat, h), static_cast<std::uint64_t>(k), s + 50, img, t);
+    const auto& r = x.process(GrayView{img.data(), img.width, img.height, img.stride});
+    const double e = r.valid ? (r.seam_px - t.seam_px).norm() : 0;
+    if (!t.visible) continue;
+    if (t.corrupt || joint_hidden(t, 50)) {
+      if (r.valid && e > 3) ++st.bad_other;
+      continue;
+    }
+    ++st.good;
+    if (!r.valid) {
+      ++st.reasons[r.reason];
+      // SEAMTRACK_DUMP_DIR=/some/dir: the refused frames as PNGs (debugging).
+      if (const char* dir = std::getenv("SEAMTRACK_DUMP_DIR")) {
+        const cv::Mat mat(img.height, img.width, CV_8UC1, img.data(), static_cast<std::size_t>(img.stride));
+        cv::imwrite(std::string(dir) + "/vgroove-" + std::to_string(k) + ".png", mat);
+      }
+      continue;
+    }
+    ++st.valid;
+    st.err.push_back(e);
+    st.max_px = std::max(st.max_px, e);
+    if (e > 3) ++st.far_off;
+  }
+  std::printf("[ figures  ] %s: %d good frames, %d valid (%.1f %%), median %.3f px, max %.3f px, %d more than 3 px "
+              "off; %d corrupt / joint-hidden frames answered > 3 px off\n",
+              what, st.good, st.valid, 100 * st.share(), st.median(), st.max_px, st.far_off, st.bad_other);
+  for (const auto& [why, count] : st.reasons) std::printf("  refused %d: %s\n", count, why.c_str());
+  return st;
+}
+
+}  // namespace
+
+// The plates swept along a strongly bent seam are visibly curved in the image; before the
+// search the model compared the outer lines far from the groove and refused most frames
+// ("outer lines disagree").
+TEST(ExtractVGrooveSearch, StronglyBentSpatialGrooveFrames) {
+  const sim::Scenario sc = scenario("v-groove-spatial-bent.yaml");
+  const FrameStats st = run_sequence(sc, 400, "strongly bent spatial V-groove");
+  ASSERT_GT(st.good, 300);
+  EXPECT_GE(st.share(), 0.95);
+  EXPECT_EQ(st.far_off, 0);
+  EXPECT_EQ(st.bad_other, 0);
+}
+
+// Heavy spatter and strong glare on the default spatial V-groove: spatter touching the stripe
+// next to the joint is an outlier to the fits, not a reason to refuse.
+TEST(ExtractVGrooveSearch, HeavySpatterAndGlareFrames) {
+  sim::Scenario sc = scenario("v-groove-spatial.yaml");
+  sc.imaging.spatter = 0.9;
+  sc.imaging.arc_glare = 0.8;
+  sc.imaging.pixel_noise = 6;
+  sc.imaging.corrupt_frame_ratio = 0;
+  const FrameStats st = run_sequence(sc, 400, "heavy spatter 0.9, glare 0.8, noise 6");
+  ASSERT_GT(st.good, 300);
+  EXPECT_GE(st.share(), 0.85);
+  EXPECT_EQ(st.far_off, 0);
+}
+
+// The new scenarios' frames (hi-lo, 6 mm plate), as the closed loop sees them.
+TEST(ExtractVGrooveSearch, HiLoAndSixMillimetrePlateFrames) {
+  for (const char* name : {"v-groove-hi-lo.yaml", "v-groove-6mm.yaml"}) {
+    sim::Scenario sc = scenario(name);
+    sc.imaging.corrupt_frame_ratio = 0;
+    const FrameStats st = run_sequence(sc, 300, name);
+    ASSERT_GT(st.good, 250) << name;
+    EXPECT_GE(st.share(), 0.95) << name;
+    EXPECT_EQ(st.far_off, 0) << name;
+  }
+}
+
+// A sensor mounted the other way up: the image flipped vertically. Without a sensor model the
+// model tries both orientations; the seam point is the truth's, mirrored.
+TEST(ExtractVGrooveSearch, FlippedImageIsFoundMirrored) {
+  const config::CellConfig cfg = test::sim_cell();
+  sim::Scenario sc = scenario("v-groove-spatial.yaml");
+  sc.imaging.spatter = 0;
+  sc.imaging.arc_glare = 0;
+  sc.imaging.corrupt_frame_ratio = 0;
+  sc.imaging.pixel_noise = 2;
+  hal::ManualClock clock(0);
+  std::string err;
+  auto cell = sim::SimCell::create(cfg, sc, clock, err);
+  ASSERT_TRUE(cell) << err;
+  hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
+  extract::Extractor plain(extract::Joint::v_groove, img.width, img.height);  // no sensor model
+  extract::Extractor flipped(extract::Joint::v_groove, img.width, img.height);
+  const double len = cell->workpiece().curve().length();
+  int frames = 0, found = 0, found_plain = 0, far = 0;
+  double max_px = 0;
+  for (int k = 0; k < 40; ++k) {
+    const auto u = [&](std::uint64_t stream) { return sim::uniform01(sim::hash3(7, stream, static_cast<std::uint64_t>(k))) * 2 - 1; };
+    const double s = 10 + (len - 80) * k / 40.0;
+    sim::FrameTruth t;
+    cell->render_at(tracking_pose(cfg, *cell, s, 2 * u(1), 1 * u(2)), static_cast<std::uint64_t>(k), s + 50, img, t);
+    if (!t.visible) continue;
+    ++frames;
+    const cv::Mat m(img.height, img.width, CV_8UC1, img.data(), static_cast<std::size_t>(img.stride));
+    cv::Mat f;
+    cv::flip(m, f, 0);  // rows upside down: v -> height - 1 - v
+    plain.reset();
+    flipped.reset();
+    const auto& rp = plain.process(GrayView{img.data(), img.width, img.height, img.stride});
+    if (rp.valid && (rp.seam_px - t.seam_px).norm() <= 3) ++found_plain;
+    const auto& r = flipped.process(GrayView{f.data, f.cols, f.rows, static_cast<int>(f.step)});
+    if (!r.valid) {
+      if (frames - found <= 3) std::printf("  flipped frame %d refused: %s\n", k, r.reason);
+      continue;
+    }
+    ++found;
+    const Vec2 mirrored(t.seam_px.x(), img.height - 1 - t.seam_px.y());
+    const double e = (r.seam_px - mirrored).norm();
+    max_px = std::max(max_px, e);
+    if (e > 3) ++far;
+  }
+  std::printf("[ figures  ] flipped V-groove frames: %d, found %d (upright, no sensor model: %d), max %.3f px off "
+              "the mirrored truth, %d more than 3 px\n",
+              frames, found, found_plain, max_px, far);
+  ASSERT_GE(frames, 35);
+  EXPECT_GE(found_plain, frames - 1);
+  EXPECT_GE(found, frames - 1);
+  EXPECT_EQ(far, 0);
+  EXPECT_LE(max_px, 1.5);
+}
+
+// The simulator's hi-lo option: each plate moved by half of it, the seam point (the midpoint
+// of the bevels' top edges) stays on the seam curve; v_groove only, less than the thickness.
+TEST(ExtractVGrooveSearch, SimulatorHiLoMovesEachPlateByHalf) {
+  sim::JointSpec j;
+  j.type = config::JointType::v_groove;
+  j.groove_angle_rad = 60 * kDegree;
+  j.thickness_mm = 10;
+  const std::vector<Vec3> seam{Vec3(400, -100, 200), Vec3(400, 100, 200)};
+  for (const double gap : {0.0, 1.0}) {
+    for (const double h : {2.0, -2.0}) {
+      j.root_gap_mm = gap;
+      j.hi_lo_mm = h;
+      const sim::Workpiece wp(sim::SeamCurve(seam), j, Vec3::UnitZ());
+      const auto& f = wp.profile_features();
+      const double a = gap / 2 + 10 * std::tan(30 * kDegree);
+      ASSERT_NE(f.find("Te_l"), nullptr);
+      EXPECT_NEAR(f.find("Te_l")->x(), -a, 1e-12);
+      EXPECT_NEAR(f.find("Te_l")->y(), -h / 2, 1e-12);  // the -B plate lower
+      EXPECT_NEAR(f.find("Te_r")->y(), h / 2, 1e-12);
+      EXPECT_NEAR(f.find("Te_c")->norm(), 0, 1e-12);
+      EXPECT_NEAR(f.find("Te_b")->y(), -10 - std::abs(h) / 2, 1e-12);  // the backing under the lower root
+      // The profile runs left to right and is connected (the wall under the higher root).
+      const auto prof = wp.profile();
+      for (std::size_t i = 1; i < prof.size(); ++i) EXPECT_GE(prof[i].x(), prof[i - 1].x());
+      EXPECT_NEAR(prof.front().y(), -h / 2, 1e-12);
+      EXPECT_NEAR(prof.back().y(), h / 2, 1e-12);
+    }
+  }
+  j.hi_lo_mm = 0;
+  j.root_gap_mm = 1;
+  const sim::Workpiece flat(sim::SeamCurve(seam), j, Vec3::UnitZ());
+  EXPECT_EQ(flat.profile().size(), 7u);  // unchanged without hi-lo
+  j.hi_lo_mm = 10;
+  EXPECT_NE(j.validate(), "");
+  j.hi_lo_mm = 1;
+  j.type = config::JointType::lap;
+  j.thickness_mm = 3;
+  EXPECT_NE(j.validate(), "");
+  // The scenario key.
+  const sim::Scenario sc = scenario("v-groove-hi-lo.yaml");
+  EXPECT_DOUBLE_EQ(sc.workpiece.hi_lo_mm, 2.0);
+  const auto bad = sim::parse_scenario(
+      "workpiece:\n  joint: lap\n  thickness_mm: 3\n  hi_lo_mm: 1\n  seam:\n    points_mm: [[0, 0, 0], [0, 100, 0]]\n",
+      "lap.yaml");
+  EXPECT_FALSE(bad.ok());
+  const auto thick = sim::parse_scenario(
+      "workpiece:\n  joint: v_groove\n  thickness_mm: 5\n  hi_lo_mm: 6\n  seam:\n    points_mm: [[0, 0, 0], [0, 100, 0]]\n",
+      "thick.yaml");
+  EXPECT_FALSE(thick.ok());
+  const auto fine = sim::parse_scenario(
+      "workpiece:\n  joint: v_groove\n  thickness_mm: 5\n  hi_lo_mm: -2\n  seam:\n    points_mm: [[0, 0, 0], [0, 100, 0]]\n",
+      "fine.yaml");
+  ASSERT_TRUE(fine.ok());
+  EXPECT_DOUBLE_EQ(fine.scenario->workpiece.hi_lo_mm, -2.0);
+}
