@@ -49,7 +49,8 @@ Transform tracking_pose(const config::CellConfig& cfg, const sim::SimCell& cell,
 }
 
 struct FrameStats {
-  int good = 0;       // frames that show the joint (visible, not corrupt, joint not holed)
+  int good = 0;       // frames that show the joint (visible, not corrupt, joint not holed or glared out)
+  int glared = 0;     // frames whose groove lies in saturated arc glare
   int valid = 0;      // ... answered
   int far_off = 0;    // ... answered more than 3 px off the truth
   int bad_other = 0;  // corrupt or joint-hidden frames answered more than 3 px off
@@ -79,10 +80,42 @@ bool joint_hidden(const sim::FrameTruth& t, double zone_px) {
   return t.effects.jump && covers(t.jump);
 }
 
+/// The groove lies in saturated arc glare: the plate's background next to the stripe (12-16
+/// rows either side, the darker side) at one of the groove's corners (true Te_l, Te_r, Te_b)
+/// is 225 gray or more, so the stripe has next to no contrast there. No extractor sees the
+/// groove in such a frame; like a corrupt frame it must be refused or answered right.
+bool glared_out(const hal::Image8& img, const sim::FrameTruth& t) {
+  for (const char* name : {"Te_l", "Te_r", "Te_b"}) {
+    const Vec2* q = t.features_px.find(name);
+    if (q == nullptr) continue;
+    const int u = static_cast<int>(std::lround(q->x())), v = static_cast<int>(std::lround(q->y()));
+    double side[2] = {0, 0};
+    int cnt[2] = {0, 0};
+    for (int du = -2; du <= 2; ++du) {
+      for (int dv = 12; dv <= 16; ++dv) {
+        for (int sd = 0; sd < 2; ++sd) {
+          const int uu = u + du, vv = sd == 0 ? v - dv : v + dv;
+          if (uu < 0 || uu >= img.width || vv < 0 || vv >= img.height) continue;
+          side[sd] += img.data()[static_cast<std::size_t>(vv) * static_cast<std::size_t>(img.stride) + static_cast<std::size_t>(uu)];
+          ++cnt[sd];
+        }
+      }
+    }
+    double bg = 255;
+    for (int sd = 0; sd < 2; ++sd) {
+      if (cnt[sd] > 0) bg = std::min(bg, side[sd] / cnt[sd]);
+    }
+    if (bg >= 225) return true;
+  }
+  return false;
+}
+
 /// n frames along the seam, processed as one sequence (ROI tracking, prior, Kalman gate: as
 /// the daemon does), the torch wandering ±1.5 mm sideways and ±0.8 mm in height around the
-/// tracking pose; with the cell's sensor model.
-FrameStats run_sequence(const sim::Scenario& sc, int n, const char* what) {
+/// tracking pose (at_pitch) or around the torch standing on the seam (as
+/// test_extract_accuracy.cpp renders: the arc glare, centred on the torch tip, then lies
+/// farther below the stripe in the image); with the cell's sensor model.
+FrameStats run_sequence(const sim::Scenario& sc, int n, const char* what, bool at_pitch = true) {
   const config::CellConfig cfg = test::sim_cell();
   hal::ManualClock clock(0);
   std::string err;
@@ -97,11 +130,18 @@ FrameStats run_sequence(const sim::Scenario& sc, int n, const char* what) {
     const double s = 5 + (len - 70) * k / n;
     const double lat = 1.5 * std::sin(k * 0.037), h = 0.8 * std::sin(k * 0.023 + 1);
     sim::FrameTruth t;
-    cell->render_at(tracking_pose(cfg, *cell, s, lat, h), static_cast<std::uint64_t>(k), s + 50, img, t);
+    Transform pose = tracking_pose(cfg, *cell, s, lat, h);
+    if (!at_pitch) {
+      pose = cell->tool_pose_on_seam(s);
+      pose.translation() += lat * pose.linear().col(1) - h * pose.linear().col(2);
+    }
+    cell->render_at(pose, static_cast<std::uint64_t>(k), s + 50, img, t);
     const auto& r = x.process(GrayView{img.data(), img.width, img.height, img.stride});
     const double e = r.valid ? (r.seam_px - t.seam_px).norm() : 0;
     if (!t.visible) continue;
-    if (t.corrupt || joint_hidden(t, 50)) {
+    const bool glare = glared_out(img, t);
+    st.glared += glare ? 1 : 0;
+    if (t.corrupt || joint_hidden(t, 50) || glare) {
       if (r.valid && e > 3) ++st.bad_other;
       continue;
     }
@@ -121,8 +161,9 @@ FrameStats run_sequence(const sim::Scenario& sc, int n, const char* what) {
     if (e > 3) ++st.far_off;
   }
   std::printf("[ figures  ] %s: %d good frames, %d valid (%.1f %%), median %.3f px, max %.3f px, %d more than 3 px "
-              "off; %d corrupt / joint-hidden frames answered > 3 px off\n",
-              what, st.good, st.valid, 100 * st.share(), st.median(), st.max_px, st.far_off, st.bad_other);
+              "off; %d with the groove in saturated glare; %d corrupt / joint-hidden / glared-out frames answered > 3 "
+              "px off\n",
+              what, st.good, st.valid, 100 * st.share(), st.median(), st.max_px, st.far_off, st.glared, st.bad_other);
   for (const auto& [why, count] : st.reasons) std::printf("  refused %d: %s\n", count, why.c_str());
   return st;
 }
@@ -142,17 +183,38 @@ TEST(ExtractVGrooveSearch, StronglyBentSpatialGrooveFrames) {
 }
 
 // Heavy spatter and strong glare on the default spatial V-groove: spatter touching the stripe
-// next to the joint is an outlier to the fits, not a reason to refuse.
+// next to the joint is an outlier to the fits, not a reason to refuse. Rendered with the torch
+// on the seam (as test_extract_accuracy.cpp does): at the cell's 15 mm pitch, glare 0.8 puts
+// the groove in its saturated core in most frames (SpatialSpatterScenarioFrames below).
 TEST(ExtractVGrooveSearch, HeavySpatterAndGlareFrames) {
   sim::Scenario sc = scenario("v-groove-spatial.yaml");
   sc.imaging.spatter = 0.9;
   sc.imaging.arc_glare = 0.8;
   sc.imaging.pixel_noise = 6;
   sc.imaging.corrupt_frame_ratio = 0;
-  const FrameStats st = run_sequence(sc, 400, "heavy spatter 0.9, glare 0.8, noise 6");
-  ASSERT_GT(st.good, 300);
+  const FrameStats st = run_sequence(sc, 400, "heavy spatter 0.9, glare 0.8, noise 6", false);
+  ASSERT_GT(st.good, 250);
   EXPECT_GE(st.share(), 0.85);
   EXPECT_EQ(st.far_off, 0);
+  EXPECT_EQ(st.bad_other, 0);
+}
+
+// v-groove-spatial-spatter.yaml (5 mm plate, spatter 1, glare 0.8, reflections, holes,
+// jumps): at the cell's 15 mm pitch the glare's saturated core, centred on the torch tip,
+// covers the groove in most frames, which no extractor can answer; they are refused, none
+// answered wrongly. Spatter is not the limit: with the glare at 0.3 nearly every frame is.
+TEST(ExtractVGrooveSearch, SpatialSpatterScenarioFrames) {
+  sim::Scenario sc = scenario("v-groove-spatial-spatter.yaml");
+  const FrameStats st = run_sequence(sc, 300, "v-groove-spatial-spatter.yaml");
+  EXPECT_EQ(st.far_off, 0);
+  EXPECT_EQ(st.bad_other, 0);
+  EXPECT_GT(st.glared, 150) << "the glare no longer covers the groove: tighten this test";
+  sc.imaging.arc_glare = 0.3;
+  const FrameStats low = run_sequence(sc, 300, "v-groove-spatial-spatter.yaml, glare 0.3");
+  ASSERT_GT(low.good, 200);
+  EXPECT_GE(low.share(), 0.95);
+  EXPECT_EQ(low.far_off, 0);
+  EXPECT_EQ(low.bad_other, 0);
 }
 
 // The new scenarios' frames (hi-lo, 6 mm plate), as the closed loop sees them.
@@ -276,3 +338,4 @@ TEST(ExtractVGrooveSearch, SimulatorHiLoMovesEachPlateByHalf) {
   ASSERT_TRUE(fine.ok());
   EXPECT_DOUBLE_EQ(fine.scenario->workpiece.hi_lo_mm, -2.0);
 }
+
