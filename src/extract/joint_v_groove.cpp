@@ -200,12 +200,12 @@ bool FeatureExtractor::v_groove(int n, JointFeatures& out) {
     }
     // Step 6 (first pass) and a refinement on windows next to each corner: the top surface
     // on the local_fit_px columns outside each edge (a curved plate is straight there).
-    for (int pass = 0; pass < 2; ++pass) {
+    for (int pass = 0; pass < 3; ++pass) {
       if (!cross(f1, f2, tl, min_ang) || !cross(f3, f4, tr, min_ang)) {
         g.reason = "lines nearly parallel";
         return false;
       }
-      if (pass == 1) break;
+      if (pass == 2) break;
       const Line r1 = f1, r2 = f2, r3 = f3, r4 = f4;
       const double ul = tl.x(), ur = tr.x();
       auto near = [&](const Line& l, int j) { return l.dist(Q.u[j], Q.v[j]) <= 3 * tol; };
@@ -279,6 +279,13 @@ bool FeatureExtractor::v_groove(int n, JointFeatures& out) {
     if (coverage(Q, tl.x(), tb.x()) < D(p_.min_groove_coverage) ||
         coverage(Q, tb.x(), tr.x()) < D(p_.min_groove_coverage)) {
       g.reason = "groove not seen";
+      return false;
+    }
+    // The top surface is seen next to each edge (not a plate cut short by its end, or
+    // bridged across a hole by a window grown farther out).
+    if (coverage(Q, tl.x() - cm - 0.5 * W, tl.x() - cm) < D(p_.min_groove_coverage) ||
+        coverage(Q, tr.x() + cm, tr.x() + cm + 0.5 * W) < D(p_.min_groove_coverage)) {
+      g.reason = "top surface not seen";
       return false;
     }
     // The template: both bevels make the same angle with the top surface; the included

@@ -339,3 +339,48 @@ TEST(ExtractVGrooveSearch, SimulatorHiLoMovesEachPlateByHalf) {
   EXPECT_DOUBLE_EQ(fine.scenario->workpiece.hi_lo_mm, -2.0);
 }
 
+
+// The torch tilted far off its pose (as at five times the travel speed, when the law falls
+// behind: up to ~15 deg): the laser plane cuts the groove obliquely and the section is
+// sheared; independent frames (cold), never more than 3 px off.
+TEST(ExtractVGrooveSearch, TiltedTorchFramesNeverFarOff) {
+  const config::CellConfig cfg = test::sim_cell();
+  for (const char* name : {"v-groove-straight.yaml", "v-groove-spatial.yaml"}) {
+    sim::Scenario sc = scenario(name);
+    sc.imaging.corrupt_frame_ratio = 0;
+    hal::ManualClock clock(0);
+    std::string err;
+    auto cell = sim::SimCell::create(cfg, sc, clock, err);
+    ASSERT_TRUE(cell) << err;
+    hal::Image8 img(cfg.camera.width_px, cfg.camera.height_px);
+    extract::Extractor x(extract::Joint::v_groove, img.width, img.height, {}, cfg.calibration.sensor_model());
+    const double len = cell->workpiece().curve().length();
+    int frames = 0, valid = 0, far = 0;
+    double max_px = 0;
+    for (int k = 0; k < 300; ++k) {
+      const auto u = [&](std::uint64_t stream) {
+        return sim::uniform01(sim::hash3(31, stream, static_cast<std::uint64_t>(k))) * 2 - 1;
+      };
+      const double s = 10 + (len - 80) * k / 300.0;
+      Transform pose = tracking_pose(cfg, *cell, s, 3 * u(1), 2 * u(2));
+      pose.linear() = pose.linear() * rot_x(15 * kDegree * u(3)) * rot_y(15 * kDegree * u(4)) * rot_z(15 * kDegree * u(5));
+      sim::FrameTruth t;
+      cell->render_at(pose, static_cast<std::uint64_t>(k), s + 50, img, t);
+      if (!t.visible || glared_out(img, t)) continue;
+      ++frames;
+      x.reset();
+      const auto& r = x.process(GrayView{img.data(), img.width, img.height, img.stride});
+      if (!r.valid) continue;
+      ++valid;
+      const double e = (r.seam_px - t.seam_px).norm();
+      max_px = std::max(max_px, e);
+      if (e > 3) {
+        ++far;
+        std::printf("  %s frame %d: %.2f px off (confidence %.2f)\n", name, k, e, r.features.confidence);
+      }
+    }
+    std::printf("[ figures  ] %s, torch tilted up to 15 deg: %d frames, %d valid, max %.3f px off, %d more than 3 px\n",
+                name, frames, valid, max_px, far);
+    EXPECT_EQ(far, 0) << name;
+  }
+}
