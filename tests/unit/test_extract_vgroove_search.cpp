@@ -384,3 +384,36 @@ TEST(ExtractVGrooveSearch, TiltedTorchFramesNeverFarOff) {
     EXPECT_EQ(far, 0) << name;
   }
 }
+
+// The new scenarios in closed loop (lockstep, a few seconds each): they finish, within 0.1 mm
+// mean and 0.3 mm max, and track as much of the seam as the default scenario does (the first
+// ~40 mm are never tracked: the look-ahead fills with the arc off, issue 21). Hi-lo: the
+// torch tip stays on the seam, but the pipeline takes the torch's axis from the bisector of
+// Te_l and Te_r, which the 2 mm step tilts by ~9 deg: 2.35 mm of the tool point at the 15 mm
+// pitch (a pipeline limit, not the extractor's; only finishing and the tracked length here).
+TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
+  auto run = [](const char* name) {
+    runtime::SimReport rep;
+    std::string err;
+    EXPECT_TRUE(runtime::run_sim(test::sim_cell(), scenario(name), {}, rep, err)) << err;
+    std::printf("[ figures  ] %s: %s after %.2f s, %llu frames (%llu valid); tracking error mean %.4f max %.4f mm; "
+                "tracked %.1f of %.1f mm\n",
+                name, rep.state.c_str(), rep.sim_time_s, static_cast<unsigned long long>(rep.frames),
+                static_cast<unsigned long long>(rep.frames_valid), rep.tracking_error_mm.mean, rep.tracking_error_mm.max,
+                rep.tracked_length_mm, rep.seam_length_mm);
+    return rep;
+  };
+  const runtime::SimReport ref = run("v-groove-spatial.yaml");
+  ASSERT_EQ(ref.state, "FINISHED");
+  const double ref_share = ref.tracked_length_mm / ref.seam_length_mm;
+  for (const char* name : {"v-groove-spatial-bent.yaml", "v-groove-6mm.yaml", "v-groove-hi-lo.yaml"}) {
+    const runtime::SimReport r = run(name);
+    EXPECT_EQ(r.state, "FINISHED") << name;
+    EXPECT_TRUE(r.faults.empty()) << name;
+    EXPECT_GE(r.tracked_length_mm / r.seam_length_mm, 0.95 * ref_share) << name;
+    if (std::string(name) != "v-groove-hi-lo.yaml") {
+      EXPECT_LE(r.tracking_error_mm.mean, 0.1) << name;
+      EXPECT_LE(r.tracking_error_mm.max, 0.3) << name;
+    }
+  }
+}
