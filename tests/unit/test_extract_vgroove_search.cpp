@@ -182,12 +182,13 @@ TEST(ExtractVGrooveSearch, StronglyBentSpatialGrooveFrames) {
   EXPECT_EQ(st.bad_other, 0);
 }
 
-// Heavy spatter and strong glare on the default spatial V-groove: spatter touching the stripe
-// next to the joint is an outlier to the fits, not a reason to refuse. Rendered with the torch
-// on the seam (as test_extract_accuracy.cpp does): at the cell's 15 mm pitch, glare 0.8 puts
-// the groove in its saturated core in most frames (SpatialSpatterScenarioFrames below).
+// Heavy spatter and strong glare on the strongly bent spatial V-groove: spatter touching the
+// stripe next to the joint is an outlier to the fits, not a reason to refuse. Rendered with
+// the torch on the seam (as test_extract_accuracy.cpp does): at the cell's 15 mm pitch, glare
+// 0.8 puts the groove in its saturated core in most frames (SpatialSpatterScenarioFrames
+// below); frames whose groove lies in saturated glare are counted apart.
 TEST(ExtractVGrooveSearch, HeavySpatterAndGlareFrames) {
-  sim::Scenario sc = scenario("v-groove-spatial.yaml");
+  sim::Scenario sc = scenario("v-groove-spatial-bent.yaml");
   sc.imaging.spatter = 0.9;
   sc.imaging.arc_glare = 0.8;
   sc.imaging.pixel_noise = 6;
