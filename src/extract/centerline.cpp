@@ -469,50 +469,6 @@ bool CenterLineExtractor::best_path() {
   return chains > 0;
 }
 
-// The chains' ends grown into the groups the programme skipped next to them. A step in the
-// stripe (a lap edge, a stepped corner) costs a jump, and skipping up to kDpJump / (1 +
-// kDpGapCost) groups before it costs less, so the chosen path stops short of every real step
-// by as much (seen: 24 columns of a real corner's leg left unsearched and its end taken 24 px
-// early). Each end is grown group by group onto a candidate that continues it smoothly (the
-// free |dv| between neighbours) and responds at least a quarter as strongly as the chain's
-// own end, until the next chain's group or no such candidate.
-void CenterLineExtractor::extend_path() {
-  const float allowed = dp_allowed(1);
-  auto grow = [&](int from, int step) {
-    int c = from;
-    while (true) {
-      const int nx = c + step;
-      if (nx < 0 || nx >= ng_ || path_v_[z(nx)] >= 0) return;
-      const float v = path_v_[z(c)];
-      float ref = 0;  // the end group's own response
-      for (int k = 0; k < cand_n_[z(c)]; ++k) {
-        const int node = c * kCandidates + k;
-        if (cand_v_[z(node)] == v) ref = std::max(ref, cand_r_[z(node)]);
-      }
-      int pick = -1;
-      float best = 0.25f * ref;
-      for (int k = 0; k < cand_n_[z(nx)]; ++k) {
-        const int node = nx * kCandidates + k;
-        if (std::abs(cand_v_[z(node)] - v) <= allowed && cand_r_[z(node)] > best) {
-          best = cand_r_[z(node)];
-          pick = node;
-        }
-      }
-      if (pick < 0) return;
-      path_v_[z(nx)] = cand_v_[z(pick)];
-      c = nx;
-    }
-  };
-  for (int c = 0; c < ng_; ++c) {
-    if (path_v_[z(c)] < 0) continue;
-    if (c + 1 < ng_ && path_v_[z(c + 1)] < 0) grow(c, +1);
-  }
-  for (int c = ng_ - 1; c >= 0; --c) {
-    if (path_v_[z(c)] < 0) continue;
-    if (c > 0 && path_v_[z(c - 1)] < 0) grow(c, -1);
-  }
-}
-
 // The path's row per column: linear between path groups that continue each other; a group's
 // own columns take its row across a discontinuity; columns in a gap with a discontinuity are
 // not searched.
@@ -1282,7 +1238,6 @@ int CenterLineExtractor::extract(const GrayView& img, const CenterLine* prior, C
   // 2., 3. Coarse candidates and the best path.
   find_candidates(img);
   if (best_path()) {
-    extend_path();
     path_to_columns();
     // 4. Fine.
     measure_columns(img, out);

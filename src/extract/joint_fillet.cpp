@@ -174,6 +174,39 @@ double saturated_along(const GrayView& g, const Line& l, double a, double b, int
   return n > 0 ? static_cast<double>(sat) / n : 0.0;
 }
 
+// Where a leg's stripe really ends in the image: from its last centre-line point u_from
+// along the leg's line in direction step (+1: toward larger u), while the brightest pixel
+// within 4 rows of the line stays above frac of the leg's own peak there (two dimmer columns
+// in a row end it), at most max_px columns. The centre line can stop short of a step: its cold
+// search skips the columns next to one (a step costs more than a few skipped groups), so at
+// test100's stepped root it ended 24 columns early.
+double image_end(const GrayView& g, const Line& l, double u_from, int step, int dir, double max_px,
+                 double frac = 0.5) {
+  auto peak_at = [&](int u) {
+    if (u < 0 || u >= g.width) return -1;
+    const int vc = static_cast<int>(std::lround(dir * l.v(u)));
+    int mx = 0;
+    for (int v = std::max(0, vc - 4); v <= std::min(g.height - 1, vc + 4); ++v) mx = std::max(mx, static_cast<int>(g.at(u, v)));
+    return mx;
+  };
+  const int u0 = static_cast<int>(std::lround(u_from));
+  int ref = 0;
+  for (int k = 0; k < 5; ++k) ref = std::max(ref, peak_at(u0 - step * k));
+  if (ref <= 0) return u_from;
+  int last = u0, miss = 0;
+  for (int k = 1; k <= static_cast<int>(max_px); ++k) {
+    const int pk = peak_at(u0 + step * k);
+    if (pk < 0) break;
+    if (pk >= frac * ref) {
+      last = u0 + step * k;
+      miss = 0;
+    } else if (++miss >= 2) {
+      break;
+    }
+  }
+  return last;
+}
+
 Corner refine(const Pts& P, int k, const FeatureParams& p, const GrayView& img, int dir, double* fu, double* fv,
               std::uint8_t* m) {
   const bool have_frame = !img.empty();
@@ -236,8 +269,10 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, const GrayView& img, 
     const int il = std::max(0, std::min({P.n - 1, first_at(P, ca - 0.5 * W), first_at(P, ca) - 1}));
     const int ir = std::max(0, std::min(P.n - 1, std::max(first_at(P, cb + 0.5 * W), first_at(P, cb))));
     const double hole = D(p.fillet_max_round_px);
-    const double l_end = leg_end(P, il, +1, hole, by_l), l_far = leg_end(P, il, -1, hole, by_l);
-    const double r_start = leg_end(P, ir, -1, hole, by_r), r_far = leg_end(P, ir, +1, hole, by_r);
+    double l_end = leg_end(P, il, +1, hole, by_l);
+    const double l_far = leg_end(P, il, -1, hole, by_l);
+    double r_start = leg_end(P, ir, -1, hole, by_r);
+    const double r_far = leg_end(P, ir, +1, hole, by_r);
     // A clean corner: the legs' stripes end at the intersection (each explains the other's
     // first few points, where the two lines are still close); a step at the root: one leg's
     // stripe runs on past the intersection and ends at a jump to the other.
@@ -265,11 +300,34 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, const GrayView& img, 
         c.reason = "step at the root (needs the frame)";
         return c;
       }
-      if (r_start - l_end > D(p.edge_zone_px) || r_start < l_end - 2 * overlap) {
+      // The break between the two pieces: where the image still shows each leg's stripe (a
+      // faint end the centre line dropped counts: test105_5's curved leg fades over its last
+      // 50 columns).
+      const double zone = D(p.edge_zone_px);
+      const double l_seen = std::min(image_end(img, L, l_end, +1, dir, 3 * zone, 0.2), r_start);
+      const double r_seen = std::max(image_end(img, R, r_start, -1, dir, 3 * zone, 0.2), l_end);
+      if (r_seen - l_seen > zone || r_start < l_end - 2 * overlap) {
         c.reason = "corner not seen";
         return c;
       }
-      const Vec2 el(l_end, L.v(l_end)), er(r_start, R.v(r_start));
+      // The deeper leg's end where the image shows it (the centre line may stop short).
+      const bool left_deeper = L.v(l_end) >= R.v(r_start);
+      double ue = left_deeper ? l_end : r_start;
+      // ... up to the other piece's first (last) centre-line point.
+      if (left_deeper) {
+        const int j = first_at(P, l_end + 0.5);
+        const double cap = j < P.n ? P.u[j] - 1 : l_end + D(p.edge_zone_px);
+        ue = std::max(l_end, std::min(image_end(img, L, l_end, +1, dir, D(p.edge_zone_px), 0.3), cap));
+      } else {
+        const int j = first_at(P, r_start - 0.5) - 1;
+        const double cap = j >= 0 ? P.u[j] + 1 : r_start - D(p.edge_zone_px);
+        ue = std::min(r_start, std::max(image_end(img, R, r_start, -1, dir, D(p.edge_zone_px), 0.3), cap));
+      }
+      if (left_deeper) l_end = ue; else r_start = ue;
+      // The step's two sides at the break (each leg's stripe as far as the image shows it).
+      const double ul_b = std::max(l_end, std::min(l_seen, r_start)), ur_b = std::min(r_start, std::max(r_seen, l_end));
+      const Vec2 el(left_deeper ? l_end : ul_b, L.v(left_deeper ? l_end : ul_b));
+      const Vec2 er(left_deeper ? ur_b : r_start, R.v(left_deeper ? ur_b : r_start));
       if (std::abs(el.y() - er.y()) > D(p.fillet_max_step_px)) {
         c.reason = "step at the root too high";
         return c;

@@ -132,7 +132,6 @@ class CenterLineExtractor {
   void find_candidates(const GrayView& img);
   bool best_path();
   int best_chain(int g0, int g1, float& score);
-  void extend_path();
   void path_to_columns();
   void measure_columns(const GrayView& img, CenterLine& out);
   bool steger_refine(const GrayView& img, int u, float& v) const;
