@@ -12,6 +12,8 @@
 #include <cctype>
 #include <cmath>
 #include <filesystem>
+#include <initializer_list>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -78,6 +80,14 @@ const char* to_string(JointType v) {
     case JointType::fillet: return "fillet";
     case JointType::lap: return "lap";
     case JointType::butt: return "butt";
+  }
+  return "?";
+}
+const char* to_string(DeeperDirection v) {
+  switch (v) {
+    case DeeperDirection::automatic: return "auto";
+    case DeeperDirection::down: return "down";
+    case DeeperDirection::up: return "up";
   }
   return "?";
 }
@@ -440,6 +450,84 @@ class Loader {
     }
     set(c.root_gap_mm, r.number("root_gap_mm"));
     set(c.thickness_mm, r.number("thickness_mm"));
+    if (auto t = r.mapping("template")) {
+      read_template(*t, type, c.tmpl);
+      t->finish();
+    }
+  }
+
+  /// joint.template: every key read (its type and range checked); a key given for a joint
+  /// type it does not apply to is an error.
+  void read_template(MapReader& r, std::optional<JointType> type, JointTemplate& c) {
+    using J = JointType;
+    // The joint types a key applies to, checked once the key is read.
+    auto only = [&](std::string_view key, std::initializer_list<J> types) {
+      if (!type || !r.has(key)) return;
+      std::vector<std::string> names;
+      bool applies = false;
+      for (J j : types) {
+        applies = applies || j == *type;
+        names.emplace_back(to_string(j));
+      }
+      if (applies) return;
+      std::string list;
+      for (std::size_t i = 0; i < names.size(); ++i)
+        list += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+      r.error(key, std::string("does not apply to joint type '") + to_string(*type) + "' (expected it only with " +
+                       list + ")");
+    };
+    set(c.deeper, r.choice("deeper", all_deeper_directions));
+    only("deeper", {J::fillet, J::butt});
+    const auto min_angle = r.number("min_angle_deg");
+    set(c.min_angle_rad, min_angle);
+    only("min_angle_deg", {J::v_groove, J::fillet});
+    set(c.min_score_margin, r.number("min_score_margin"));
+    only("min_score_margin", {J::fillet, J::butt});
+
+    set(c.fillet_min_leg_px, r.number("fillet_min_leg_px"));
+    only("fillet_min_leg_px", {J::fillet});
+    const auto max_angle = r.number("fillet_max_angle_deg");
+    set(c.fillet_max_angle_rad, max_angle);
+    only("fillet_max_angle_deg", {J::fillet});
+    set(c.fillet_max_step_px, r.number("fillet_max_step_px"));
+    only("fillet_max_step_px", {J::fillet});
+    set(c.fillet_max_round_px, r.number("fillet_max_round_px"));
+    only("fillet_max_round_px", {J::fillet});
+    if (type == J::fillet && min_angle && max_angle && *max_angle <= *min_angle)
+      r.error(r.has("fillet_max_angle_deg") ? "fillet_max_angle_deg" : "min_angle_deg",
+              "fillet_max_angle_deg = " + format_short(*max_angle * 180.0 / kPi) +
+                  " deg is not above min_angle_deg = " + format_short(*min_angle * 180.0 / kPi) +
+                  " deg (expected max > min)");
+
+    const auto gap = r.number("butt_gap_px");
+    const auto min_gap = r.number("butt_min_gap_px");
+    const auto max_gap = r.number("butt_max_gap_px");
+    set(c.butt_gap_px, gap);
+    set(c.butt_min_gap_px, min_gap);
+    set(c.butt_max_gap_px, max_gap);
+    only("butt_gap_px", {J::butt});
+    only("butt_min_gap_px", {J::butt});
+    only("butt_max_gap_px", {J::butt});
+    if (type == J::butt && min_gap && max_gap) {
+      if (*max_gap < *min_gap)
+        r.error(r.has("butt_max_gap_px") ? "butt_max_gap_px" : "butt_min_gap_px",
+                "butt_max_gap_px = " + format_short(*max_gap) + " px is below butt_min_gap_px = " +
+                    format_short(*min_gap) + " px (expected max >= min)");
+      else if (gap && *gap != 0 && (*gap < *min_gap || *gap > *max_gap))
+        r.error("butt_gap_px", format_short(*gap) + " px is outside the gaps the model accepts (expected 0 "
+                               "(unknown) or butt_min_gap_px … butt_max_gap_px = " +
+                                   format_short(*min_gap) + " … " + format_short(*max_gap) + ")");
+    }
+    set(c.butt_max_hilo_px, r.number("butt_max_hilo_px"));
+    only("butt_max_hilo_px", {J::butt});
+
+    set(c.lap_min_step_px, r.number("lap_min_step_px"));
+    only("lap_min_step_px", {J::lap});
+    set(c.lap_max_angle_rad, r.number("lap_max_angle_deg"));
+    only("lap_max_angle_deg", {J::lap});
+
+    set(c.v_groove_max_bevel_asymmetry_rad, r.number("v_groove_max_bevel_asymmetry_deg"));
+    only("v_groove_max_bevel_asymmetry_deg", {J::v_groove});
   }
 
   void read_tracking(MapReader& r, TrackingConfig& c) {

@@ -159,6 +159,65 @@ Schema build_schema() {
   t.number("joint.root_gap_mm", "mm", 0, 20, "Gap between the parts at the root.").def("0");
   t.number("joint.thickness_mm", "mm", 0.3, 300, "Plate thickness (the top sheet for lap).")
       .def("10");
+  t.map("joint.template",
+        "The joint model's template: what a joint of this cell looks like in the image (see "
+        "docs/extraction-features.md, Templates; `seamtrack teach` measures it); each key "
+        "applies only to the joint types it names.")
+      .def_note("defaults");
+  t.choice("joint.template.deeper", names_of(all_deeper_directions),
+           "Which image direction is farther from the sensor: down (larger rows, the reference "
+           "mounting), up (a sensor mounted the other way up) or auto (from the calibration; "
+           "without one both are tried); fillet and butt.")
+      .def("auto")
+      .noun("deeper direction");
+  t.number("joint.template.min_angle_deg", "deg", 1, 45,
+           "Least angle in the image between two lines of the model (a fillet's legs, a "
+           "V-groove's bevel and top lines); smaller turns are no corner; v_groove and fillet.")
+      .def("5");
+  t.number("joint.template.min_score_margin", "", 0, 1,
+           "The best candidate's score (0 … 1) must beat the runner-up's by this much, else the "
+           "frame is refused as ambiguous; fillet and butt.")
+      .def("0.1");
+  t.number("joint.template.fillet_min_leg_px", "px", 10, 5000,
+           "Each leg of the corner is explained over at least this many columns; fillet only.")
+      .def("80");
+  t.number("joint.template.fillet_max_angle_deg", "deg", 10, 179,
+           "The legs turn (in the image) by at most this much; above min_angle_deg; fillet only.")
+      .def("170");
+  t.number("joint.template.fillet_max_step_px", "px", 0, 1000,
+           "A step at the root (one leg's stripe ending nearer the sensor than the other's) up to "
+           "this high is accepted, the deeper end being the root; fillet only.")
+      .def("45");
+  t.number("joint.template.fillet_max_round_px", "px", 0, 5000,
+           "A rounded or flat root bridged between the legs' ends up to this many columns; "
+           "fillet only.")
+      .def("200");
+  t.number("joint.template.butt_gap_px", "px", 0, 1000,
+           "Expected gap width (columns between the plate edges); 0 = unknown; a gap that shows "
+           "as a hole in the stripe is only accepted with it; within butt_min_gap_px … "
+           "butt_max_gap_px; butt only.")
+      .def("0");
+  t.number("joint.template.butt_min_gap_px", "px", 1, 1000,
+           "Narrowest gap (columns between the plate edges); butt only.")
+      .def("3");
+  t.number("joint.template.butt_max_gap_px", "px", 1, 1000,
+           "Widest gap; at least butt_min_gap_px; butt only.")
+      .def("60");
+  t.number("joint.template.butt_max_hilo_px", "px", 3, 500,
+           "Highest hi-lo step between the two plates (a higher step is two surfaces, not a "
+           "butt joint); butt only.")
+      .def("10");
+  t.number("joint.template.lap_min_step_px", "px", 1, 1000,
+           "Lowest step between the top sheet and the lower plate; lap only.")
+      .def("3");
+  t.number("joint.template.lap_max_angle_deg", "deg", 0.5, 45,
+           "Largest angle in the image between the upper and the lower line; lap only.")
+      .def("6");
+  t.number("joint.template.v_groove_max_bevel_asymmetry_deg", "deg", 0, 45,
+           "The two bevels' angles to the top surface differ at most this much (in the laser "
+           "plane); 0 = no check; 8 allows the oblique cut of a curving seam 50 mm ahead of the "
+           "torch; v_groove only.")
+      .def("8");
 
   // ---- tracking ----
   t.map("tracking", "Seam tracking: look-ahead buffer, trajectory, torch posture.").required();

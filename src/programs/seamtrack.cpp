@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   add(seamtrack::cli::add_scan_sim(app));
   add(seamtrack::cli::add_locate(app));
   add(seamtrack::cli::add_cloud(app));
+  add(seamtrack::cli::add_teach(app));
   auto* version = app.add_subcommand("version", "Print the version");
 
   // CLI11 answers --help before it looks at the subcommand, so `seamtrack nosuch --help`

@@ -117,15 +117,23 @@ TEST(ConfigDocs, EveryDocumentedKeyIsAccepted) {
       {"welder.robot_io.arc_fault_input", "2"},
       {"logging.file", "/tmp/seamtrack-all-keys.log"},
   };
-  // Coefficient of the division model: not allowed with the default model (brown).
-  const std::string skipped = "calibration.distortion.k";
+  // Coefficient of the division model: not allowed with the default model (brown); the
+  // joint.template keys of the other joint types: not allowed with joint.type v_groove
+  // (tests/unit/test_config_joint_template.cpp loads them with their own joint types).
+  auto skipped = [](const std::string& path) {
+    if (path == "calibration.distortion.k") return true;
+    for (const char* p : {"joint.template.fillet_", "joint.template.butt_", "joint.template.lap_",
+                          "joint.template.deeper", "joint.template.min_score_margin"})
+      if (path.rfind(p, 0) == 0) return true;
+    return false;
+  };
 
   // documented_keys() lists parents before their children (depth first), so the file can be
   // written in that order with indentation by depth.
   std::string text;
   std::size_t written = 0;
   for (const cfg::KeyDoc& k : cfg::documented_keys()) {
-    if (k.path == skipped) continue;
+    if (skipped(k.path)) continue;
     const auto depth = static_cast<std::size_t>(std::count(k.path.begin(), k.path.end(), '.'));
     const auto dot = k.path.rfind('.');
     const std::string leaf = dot == std::string::npos ? k.path : k.path.substr(dot + 1);

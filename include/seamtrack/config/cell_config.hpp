@@ -37,6 +37,9 @@ enum class AravisPixelFormat { mono8, mono10, mono12, mono16 };
 enum class AravisInterfaces { any, gige, usb3, fake };
 enum class V4l2PixelFormat { grey, y10, y12, y16, yuyv };
 enum class JointType { v_groove, fillet, lap, butt };
+/// joint.template.deeper: which image direction is farther from the sensor (auto: from the
+/// sensor model, else both are tried).
+enum class DeeperDirection { automatic, down, up };
 enum class ExtractionMethod { barycentre, steger };
 enum class RobotBackend { sim, tcp, modbus };
 enum class TcpDialect { ur, generic };  // robot.tcp.dialect
@@ -65,6 +68,8 @@ inline constexpr std::array all_distortion_models{DistortionModel::brown,
                                                   DistortionModel::none};
 inline constexpr std::array all_joint_types{JointType::v_groove, JointType::fillet, JointType::lap,
                                             JointType::butt};
+inline constexpr std::array all_deeper_directions{DeeperDirection::automatic, DeeperDirection::down,
+                                                  DeeperDirection::up};
 inline constexpr std::array all_extraction_methods{ExtractionMethod::barycentre,
                                                    ExtractionMethod::steger};
 inline constexpr std::array all_robot_backends{RobotBackend::sim, RobotBackend::tcp,
@@ -88,6 +93,7 @@ const char* to_string(AravisInterfaces v);   // "any", "gige", "usb3", "fake"
 const char* to_string(V4l2PixelFormat v);    // "GREY" ... (the V4L2 fourcc names)
 const char* to_string(DistortionModel v);    // "brown", "division", "none"
 const char* to_string(JointType v);
+const char* to_string(DeeperDirection v);  // "auto", "down", "up"
 const char* to_string(ExtractionMethod v);
 const char* to_string(RobotBackend v);
 const char* to_string(TcpDialect v);  // "ur", "generic"
@@ -168,11 +174,33 @@ struct CalibrationConfig {
   }
 };
 
+/// joint.template: the joint model's template (the extractor's FeatureParams, see
+/// docs/extraction-features.md "Templates"). Every field is filled (the defaults are
+/// FeatureParams' own); a key that does not apply to the joint type is an error, so only the
+/// fields of the cell's joint type can differ from their defaults.
+struct JointTemplate {
+  DeeperDirection deeper = DeeperDirection::automatic;  // fillet, butt
+  double min_angle_rad = 0;              // v_groove, fillet: least angle between two lines
+  double min_score_margin = 0;           // fillet, butt: the best candidate beats the runner-up by this
+  double fillet_min_leg_px = 0;
+  double fillet_max_angle_rad = 0;       // the legs turn by at most this much (in the image)
+  double fillet_max_step_px = 0;
+  double fillet_max_round_px = 0;
+  double butt_gap_px = 0;                // 0 = unknown
+  double butt_min_gap_px = 0;
+  double butt_max_gap_px = 0;
+  double butt_max_hilo_px = 0;
+  double lap_min_step_px = 0;
+  double lap_max_angle_rad = 0;
+  double v_groove_max_bevel_asymmetry_rad = 0;  // 0 = no check
+};
+
 struct JointConfig {
   JointType type = JointType::v_groove;
   double groove_angle_rad = 0;  // included angle; v_groove and fillet only (0 for lap, butt)
   double root_gap_mm = 0;
   double thickness_mm = 0;  // plate thickness (top sheet for lap)
+  JointTemplate tmpl;       // joint.template
 };
 
 struct TrackingConfig {

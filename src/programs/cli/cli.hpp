@@ -25,5 +25,6 @@ Run add_reconstruct(CLI::App& app);
 Run add_scan_sim(CLI::App& app);
 Run add_locate(CLI::App& app);
 Run add_cloud(CLI::App& app);
+Run add_teach(CLI::App& app);
 
 }  // namespace seamtrack::cli
