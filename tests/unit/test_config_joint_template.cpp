@@ -10,6 +10,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -261,6 +263,25 @@ TEST(ConfigJointTemplate, ChecksAcrossKeys) {
                       "70 px is outside the gaps the model accepts (expected 0 (unknown) or butt_min_gap_px … "
                       "butt_max_gap_px = 3 … 60)");
   EXPECT_TRUE(errors_of(cell_with("butt", {"butt_gap_px: 0", "butt_min_gap_px: 20", "butt_max_gap_px: 30"})).empty());
+}
+
+// docs/config.md's example of a joint section with a template loads.
+TEST(ConfigJointTemplate, DocsExampleLoads) {
+  std::ifstream in(std::string(SEAMTRACK_SOURCE_DIR) + "/docs/config.md");
+  ASSERT_TRUE(in.good());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string docs = ss.str();
+  const auto start = docs.find("```yaml\njoint:\n");
+  ASSERT_NE(start, std::string::npos) << "no joint: example in docs/config.md";
+  const auto body = start + 8;
+  const auto end = docs.find("```", body);
+  ASSERT_NE(end, std::string::npos);
+  const std::string joint = docs.substr(body, end - body);
+  const std::string text = replaced(kMinimalCell, "joint:\n  type: v_groove\n", joint);
+  const cfg::CellConfig c = loaded(text);
+  EXPECT_EQ(c.joint.type, cfg::JointType::fillet);
+  EXPECT_EQ(c.joint.tmpl.deeper, cfg::DeeperDirection::down);
 }
 
 }  // namespace

@@ -434,10 +434,10 @@ Taught teach(extract::Joint joint, const Measured& m, int images) {
       add("fillet_max_angle_deg", fmt(std::ceil(max_ang * 10) / 10, 1), "the same turn, its upper bound");
       add("fillet_min_leg_px", fmt(std::floor(lower(m.leg_px.lo, kFloorPx, 10.0)), 0),
           "the shorter leg is seen over " + range_text(m.leg_px, 0, "columns"));
-      add("fillet_max_step_px", fmt(std::ceil(upper(m.step_px.hi, kFloorPx, 1000.0)), 0),
+      add("fillet_max_step_px", fmt(std::round(upper(m.step_px.hi, kFloorPx, 1000.0)), 0),
           "step at the root " + range_text(m.step_px, 1, "px") + " (0: a clean corner)");
       add("fillet_max_round_px",
-          fmt(std::ceil(upper(std::max(m.round_px.hi, m.leg_hole_px.hi), kFloorRoundPx, 5000.0)), 0),
+          fmt(std::round(upper(std::max(m.round_px.hi, m.leg_hole_px.hi), kFloorRoundPx, 5000.0)), 0),
           "rounded root " + range_text(m.round_px, 0, "columns") + " between the legs' ends; also the widest "
           "hole a leg may have: " + range_text(m.leg_hole_px, 0, "columns") + " (+" + fmt(kFloorRoundPx, 0) + ")");
       break;
@@ -458,9 +458,9 @@ Taught teach(extract::Joint joint, const Measured& m, int images) {
                   ": more than the model's ±" + fmt(kButtGapTolerancePx, 0) + " px, left unknown");
         }
         add("butt_min_gap_px", fmt(std::floor(lo), 0), "the same gap, its lower bound");
-        add("butt_max_gap_px", fmt(std::ceil(hi), 0), "the same gap, its upper bound");
+        add("butt_max_gap_px", fmt(std::round(hi), 0), "the same gap, its upper bound");
       }
-      add("butt_max_hilo_px", fmt(std::ceil(upper(m.hilo_px.hi, kFloorPx, 500.0)), 0),
+      add("butt_max_hilo_px", fmt(std::round(upper(m.hilo_px.hi, kFloorPx, 500.0)), 0),
           "hi-lo step between the plates " + range_text(m.hilo_px, 1, "px") + of);
       if (m.no_gap > 0 && !m.gap_px.any())
         t.notes.push_back("no gap seen: every frame is a hi-lo step between the plates");
