@@ -474,11 +474,17 @@ Taught teach(extract::Joint joint, const Measured& m, int images) {
       break;
     }
     case extract::Joint::v_groove: {
-      add("v_groove_max_bevel_asymmetry_deg", fmt(std::ceil(upper(m.asym_deg.hi, kFloorDeg, 45.0) * 10) / 10, 1),
+      // Without the calibration the angles come through depth_aspect only (up to ~7 deg off the
+      // laser plane's, which the daemon checks): never tighter than the cell's default then.
+      double asym = std::ceil(upper(m.asym_deg.hi, kFloorDeg, 45.0) * 10) / 10;
+      if (!m.metric) asym = std::max(asym, 8.0);
+      add("v_groove_max_bevel_asymmetry_deg", fmt(asym, 1),
           std::string("bevels at ") + range_text(m.bevel_l_deg, 1, "") + " (left) and " +
               range_text(m.bevel_r_deg, 1, "deg") + " (right) to the top surface " +
-              (m.metric ? "in the laser plane" : "(image, through depth_aspect)") + ", asymmetry " +
-              range_text(m.asym_deg, 1, "deg") + of + " (a curving seam cuts the groove obliquely)");
+              (m.metric ? "in the laser plane" : "in the image through depth_aspect") + ", asymmetry " +
+              range_text(m.asym_deg, 1, "deg") + of +
+              (m.metric ? std::string(" (a curving seam cuts the groove obliquely)")
+                        : std::string(" (no calibration: at least the default 8; teach with --config)")));
       if (m.line_angle_deg.lo < 5 + kFloorDeg) {
         add("min_angle_deg", fmt(std::floor(lower(m.line_angle_deg.lo, kFloorDeg, 1.0) * 10) / 10, 1),
             "smallest angle between two of the groove's lines " + range_text(m.line_angle_deg, 1, "deg") + " in the image");
