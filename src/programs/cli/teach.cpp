@@ -1,8 +1,9 @@
 // seamtrack teach: measures a joint's template on good frames and prints the cell config's
 // `joint:` block (issue 20).
 //
-// Each image is run through the extractor with the widest template (a permissive
-// FeatureParams); from every frame's joint the template's quantities are measured (fillet:
+// Each image is run through the extractor with the default template, then, when it finds no
+// joint, with wider ones up to the widest (a permissive FeatureParams); from every frame's
+// joint the template's quantities are measured (fillet:
 // the legs' turn, their lengths, the step and the rounding at the root; butt: the gap and
 // the hi-lo step; lap: the step and the angle between the sheets; v_groove: the bevels'
 // angles and their asymmetry, the groove's width; with a calibration the included angle in
@@ -306,18 +307,11 @@ bool measure(extract::Joint joint, const extract::ExtractResult& r, const Sensor
       // deeper leg's end).
       m.round_px.add(step > kFloorPx ? 0.0 : std::max(0, r_start - l_end));
       if (sensor != nullptr) {
-        const Vec2 a(x0 - 60, v_at(*L, x0 - 60)), b(x0 + 60, v_at(*R, x0 + 60));
-        Vec2 corner = *p0;
-        if (step > kFloorPx) corner = Vec2(x0, v_at(*L, x0));  // the left leg's line at the root
-        const auto a1 = plane_angle(*sensor, corner, a, b);
-        // At a step the legs do not meet: the angle between their directions instead.
-        if (step > kFloorPx) {
-          const Vec3 dl = metric_dir(*L, x0 - 60, sensor, depth_aspect);
-          const Vec3 dr = metric_dir(*R, x0 + 60, sensor, depth_aspect);
-          m.groove_deg.add(180.0 - angle_of(dl, dr));
-        } else if (a1) {
-          m.groove_deg.add(*a1);
-        }
+        // The included angle between the plates: of the legs' directions in the laser plane
+        // (both taken toward +u), a little away from the root (a step's legs do not meet).
+        const Vec3 dl = metric_dir(*L, x0 - 60, sensor, depth_aspect);
+        const Vec3 dr = metric_dir(*R, x0 + 60, sensor, depth_aspect);
+        m.groove_deg.add(180.0 - angle_of(dl, dr));
       }
       return true;
     }
@@ -620,7 +614,7 @@ int run(const Args& a) {
   ladder[2].features = widest(ladder[0].features);
   int found_with[3] = {0, 0, 0};
 
-  // The frames, each with the widest template.
+  // The frames, each with the ladder's templates in turn.
   std::vector<Frame> frames;
   Measured m;
   int refused = 0;
@@ -667,7 +661,8 @@ int run(const Args& a) {
   }
   if (refused > 0) {
     std::cerr << "seamtrack teach: " << refused << " of " << a.images.size()
-              << " image(s) gave no joint: no template printed (teach needs every image to show the joint)\n";
+              << " image(s) could not be read or show no joint: no template printed (teach needs every image to show "
+                 "the joint)\n";
     return kFailed;
   }
 
