@@ -1,16 +1,15 @@
 // seamtrack teach: measures a joint's template on good frames and prints the cell config's
-// `joint:` block (issue 20).
+// `joint:` block (issue 20; docs/extraction-features.md, "Templates").
 //
 // Each image is run through the extractor with the default template, then, when it finds no
-// joint, with wider ones up to the widest (a permissive FeatureParams); from every frame's
-// joint the template's quantities are measured (fillet:
-// the legs' turn, their lengths, the step and the rounding at the root; butt: the gap and
-// the hi-lo step; lap: the step and the angle between the sheets; v_groove: the bevels'
-// angles and their asymmetry, the groove's width; with a calibration the included angle in
-// the laser plane). The printed range of each key is the measured one widened by a margin
-// (tolerance() below), and the block is checked before it is printed: it loads as the joint
-// section of a cell config, and the template it describes finds the same joint in every
-// image.
+// joint, with wider ones up to the widest (a permissive FeatureParams). From every frame's
+// joint the template's quantities are measured (fillet: the legs' turn, their lengths, the
+// step and the rounding at the root; butt: the gap and the hi-lo step; lap: the step and the
+// angle between the sheets; v_groove: the bevels' angles and their asymmetry, the groove's
+// width; with a calibration the included angle in the laser plane). Each key's value is the
+// measured range widened by a margin (kMargin and the floors below), and the block is checked
+// before it is printed: it loads as the joint section of a cell config, and the template it
+// describes finds the same joint in every image.
 #include "cli.hpp"
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
