@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# seamtrack teach (issue 20): the joint: block it prints for rendered V-groove and fillet frames
-# loads as the joint section of the simulated cell (seamtrackd --check-config) and its values are
-# near the scenarios' geometry; with several images it uses them all; the error paths (no such
-# file, an image without a joint, bad usage); a real fillet image when the data is there.
+# seamtrack teach (issue 20): the joint: block it prints for rendered V-groove, fillet, butt and
+# lap frames loads as the joint section of the simulated cell (seamtrackd --check-config) and its
+# values are near the scenarios' geometry; with several images it uses them all; the error paths
+# (no such file, an image without a joint, bad usage); a real fillet image when the data is there.
 set -u
 bin=$1; src=$2
 . "$src/tests/programs/lib.bash"
@@ -81,6 +81,25 @@ expect_line "$out" "over 1 image" "fillet, one image: said"
 cp "$out" "$work/fi1.yaml"
 splice "$work/fi1.yaml" "$work/fi1-cell.yaml"
 expect_exit 0 "the one-image fillet block loads" "$bin/seamtrackd" --check-config "$work/fi1-cell.yaml"
+
+# ---- butt (1 mm gap: ~10 px at 0.1 mm/px) and lap (3 mm sheet: ~12.6 px at 4.2 px/mm) ----
+for case in "butt butt-straight" "lap lap-spatial-curve"; do
+  set -- $case
+  expect_exit 0 "render $2" "$bin/seamtrack" render --config "$cfg" --scenario "$src/config/scenarios/$2.yaml" \
+    --out "$work/$1" --frames 3
+  expect_exit 0 "teach $1" "$bin/seamtrack" teach --joint "$1" --config "$cfg" "$work/$1"/frame-000[0-2].png
+  cp "$out" "$work/$1.yaml"
+  splice "$work/$1.yaml" "$work/$1-cell.yaml"
+  expect_exit 0 "the taught $1 block loads" "$bin/seamtrackd" --check-config "$work/$1-cell.yaml"
+done
+/usr/bin/python3 - "$(value "$work/butt.yaml" butt_gap_px)" "$(value "$work/butt.yaml" butt_min_gap_px)" \
+  "$(value "$work/butt.yaml" butt_max_gap_px)" <<'PY' || fail "butt: the gap is not near the scenario's 1 mm"
+import sys
+gap, lo, hi = map(float, sys.argv[1:4])
+assert 8 <= gap <= 12 and lo < gap < hi, (gap, lo, hi)
+PY
+grep -q "step from the top sheet to the lower plate 1[0-5]" "$work/lap.yaml" \
+  || { fail "lap: the measured step is not near the 3 mm sheet's ~12.6 px"; cat "$work/lap.yaml" >&2; }
 
 # ---- errors ----
 # An image without a joint (an all-black frame): exit 1, the image and the reason named; no block.
