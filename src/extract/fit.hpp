@@ -252,34 +252,8 @@ inline double sse(const double* mom, int i0, int i1) {
   return std::max(0.0, cvv - cuv * cuv / cuu);
 }
 
-// Index k in [lo, n - lo] minimising SSE[0, k) + SSE[k, n): the two-line split.
-inline int best_split(const Pts& p, double* mom, int lo) {
-  mom[0] = mom[1] = mom[2] = mom[3] = mom[4] = 0;
-  const double u0 = p.u[0], v0 = p.v[0];
-  for (int i = 0; i < p.n; ++i) {
-    const double du = p.u[i] - u0, dv = p.v[i] - v0;
-    double* c = mom + 5 * (i + 1);
-    const double* q = mom + 5 * i;
-    c[0] = q[0] + du;
-    c[1] = q[1] + dv;
-    c[2] = q[2] + du * du;
-    c[3] = q[3] + du * dv;
-    c[4] = q[4] + dv * dv;
-  }
-  int best_k = -1;
-  double best = std::numeric_limits<double>::max();
-  for (int k = lo; k <= p.n - lo; ++k) {
-    const double s = sse(mom, 0, k) + sse(mom, k, p.n);
-    if (s < best) {
-      best = s;
-      best_k = k;
-    }
-  }
-  return best_k;
-}
-
 // Prefix moments of the points (5 per prefix: du, dv, du2, dudv, dv2 relative to the first
-// point), as best_split() builds them: the least-squares line of any index range in O(1).
+// point), the least-squares line of any index range in O(1).
 inline void prefix_moments(const Pts& p, double* mom) {
   mom[0] = mom[1] = mom[2] = mom[3] = mom[4] = 0;
   const double u0 = p.u[0], v0 = p.v[0];
@@ -293,6 +267,21 @@ inline void prefix_moments(const Pts& p, double* mom) {
     c[3] = q[3] + du * dv;
     c[4] = q[4] + dv * dv;
   }
+}
+
+// Index k in [lo, n - lo] minimising SSE[0, k) + SSE[k, n): the two-line split.
+inline int best_split(const Pts& p, double* mom, int lo) {
+  prefix_moments(p, mom);
+  int best_k = -1;
+  double best = std::numeric_limits<double>::max();
+  for (int k = lo; k <= p.n - lo; ++k) {
+    const double s = sse(mom, 0, k) + sse(mom, k, p.n);
+    if (s < best) {
+      best = s;
+      best_k = k;
+    }
+  }
+  return best_k;
 }
 
 // The least-squares line v = a + b (u - uc) of the points [i0, i1) from their prefix moments
@@ -315,6 +304,18 @@ inline bool range_line(const Pts& p, const double* mom, int i0, int i1, Line& l)
   l.umax = p.u[i1 - 1];
   l.ok = true;
   return true;
+}
+
+// The points as one mounting sees them: dir +1 as they are, -1 mirrored (v -> -v, into alt:
+// a sensor mounted the other way up), with their prefix moments in mom.
+inline Pts mounted(const double* u, const double* v, double* alt, int n, int dir, double* mom) {
+  if (dir < 0) {
+    for (int i = 0; i < n; ++i) alt[i] = -v[i];
+    v = alt;
+  }
+  const Pts p{u, v, n};
+  prefix_moments(p, mom);
+  return p;
 }
 
 // Image direction of the plates' normal (pointing deeper, +v) for plates of image slope s:

@@ -423,13 +423,7 @@ bool FeatureExtractor::butt_search(int n, JointFeatures& out) {
   int best_dir = 1;
   for (const int dir : {1, -1}) {
     if (fixed != 0 && dir != fixed) continue;
-    const double* v = sv_.data();
-    if (dir < 0) {
-      for (int i = 0; i < n; ++i) alt_v_[at(i)] = -sv_[at(i)];
-      v = alt_v_.data();
-    }
-    const Pts P{su_.data(), v, n};
-    prefix_moments(P, mom_.data());
+    const Pts P = mounted(su_.data(), sv_.data(), alt_v_.data(), n, dir, mom_.data());
     for (const int h : kHalf) {
       for (int k = w + h; k + h + 1 + w <= n; ++k) {
         const int a0 = k - h - w, a1 = k - h, b0 = k + h + 1, b1 = k + h + 1 + w;

@@ -24,19 +24,6 @@ constexpr int kScales[2] = {25, 120};  // points per window of the turn detector
 constexpr int kLegBreak = 12;          // this many unexplained points in a row end a leg
 constexpr double kGlareEdgePx = 15;    // columns next to a stripe's end in glare: centres shifted
 
-// Least-squares slope dv/du over the points [i0, i1).
-bool ols_slope(const double* mom, int i0, int i1, double& b) {
-  const double n = i1 - i0;
-  if (n < 3) return false;
-  const double* a = mom + 5 * i0;
-  const double* c = mom + 5 * i1;
-  const double su = c[0] - a[0], sv = c[1] - a[1], suu = c[2] - a[2], suv = c[3] - a[3];
-  const double cuu = suu - su * su / n;
-  if (cuu <= 1e-9) return false;
-  b = (suv - su * sv / n) / cuu;
-  return true;
-}
-
 struct Candidates {
   int k[kMaxCandidates];
   double turn[kMaxCandidates];
@@ -78,9 +65,9 @@ bool turn_at(const Pts& P, const double* mom, int k, int w, double& t) {
   const int need = std::max(8, w / 2);
   if (k - a < need || b - k < need) return false;
   if (P.u[k - 1] - P.u[a] > 3.0 * w || P.u[b - 1] - P.u[k] > 3.0 * w) return false;
-  double bl = 0, br = 0;
-  if (!ols_slope(mom, a, k, bl) || !ols_slope(mom, k, b, br)) return false;
-  t = std::atan(bl) - std::atan(br);
+  Line l, r;
+  if (!range_line(P, mom, a, k, l) || !range_line(P, mom, k, b, r)) return false;
+  t = l.angle() - r.angle();
   return true;
 }
 
@@ -441,13 +428,7 @@ bool FeatureExtractor::fillet(int n, JointFeatures& out) {
   int scored = 0;
   for (const int dir : {1, -1}) {
     if (fixed != 0 && dir != fixed) continue;
-    const double* v = sv_.data();
-    if (dir < 0) {
-      for (int i = 0; i < n; ++i) alt_v_[at(i)] = -sv_[at(i)];
-      v = alt_v_.data();
-    }
-    const Pts P{su_.data(), v, n};
-    prefix_moments(P, mom_.data());
+    const Pts P = mounted(su_.data(), sv_.data(), alt_v_.data(), n, dir, mom_.data());
     Candidates cand;
     find_candidates(P, mom_.data(), p_, min_turn, fu_.data(), cand);
     most_negative = std::min(most_negative, cand.most_negative);

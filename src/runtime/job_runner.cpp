@@ -185,14 +185,22 @@ JobRunner::Status JobRunner::poll() {
   JobPhaseReport& r = phases_.back();
   r.state = s;
   if (s == PipelineState::fault) {
-    if (p.fault_latched() || p.fault() != PipelineFault::none) {
-      const FaultInfo fi = p.fault_info();
-      r.fault = fi.name();
-      r.fault_detail = fi.detail();
+    // A tracking fault shows as FAULT as soon as a stage raises it; the supervisor reacts on
+    // its next cycle (arc off, robot stop, latch). The job ends when that latch is there, so
+    // that it always ends latched with the fault named (seen: polled in between under load,
+    // the job ended "FAULT (other: none)", unlatched); if the latch does not come within
+    // kLatchWait_s, the job ends anyway (stop() then turns the arc off).
+    if (!p.fault_latched()) {
+      if (fault_seen_s_ < 0) fault_seen_s_ = clock_.now_s();
+      if (clock_.now_s() - fault_seen_s_ < kLatchWait_s) return status_;
     }
+    const FaultInfo fi = p.fault_info();
+    r.fault = fi.name();
+    r.fault_detail = fi.detail();
     status_ = Status::failed;  // latched in that pipeline until stop()
     return status_;
   }
+  fault_seen_s_ = -1;
   if (s != PipelineState::finished) return status_;
   // The phase is done: the next one, on the same backends.
   close_phase();

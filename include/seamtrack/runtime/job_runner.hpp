@@ -161,6 +161,8 @@ class JobRunner {
   Status status_ = Status::running;
   bool begun_ = false, stopped_ = false;
   double waiting_since_s_ = -1;  // waiting for a robot state to build a move from
+  double fault_seen_s_ = -1;     // the phase's pipeline said FAULT before its supervisor latched
+  static constexpr double kLatchWait_s = 0.5;  // at most this long for that latch
   std::string error_;
 };
 

@@ -139,7 +139,8 @@ int run(const Args& a) {
     std::cerr << "seamtrack extract: --joint is required without --config\n";
     return kBadInput;
   }
-  extract::ExtractorParams params;
+  // With a cell config: its joint template and extraction settings, as the daemon runs them.
+  extract::ExtractorParams params = cell ? runtime::extractor_params(*cell) : extract::ExtractorParams{};
   if (a.method == "steger") {
     params.line.method = extract::CenterMethod::steger;
   } else if (a.method != "barycentre") {
