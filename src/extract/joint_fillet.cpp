@@ -250,8 +250,8 @@ Corner refine(const Pts& P, int k, const FeatureParams& p, const GrayView& img, 
     auto by_l = [&](int i) { return L.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
     auto by_r = [&](int i) { return R.dist(P.u[i], P.v[i]) <= explain_tol(std::abs(P.u[i] - x.x())); };
     // Start inside each leg's fit window, at its middle (leg_end walks from there to the
-    // first point the leg explains).
-    // (not past the corner: across a hole the next point may be the other leg's).
+    // first point the leg explains), never past the corner: across a hole the next point
+    // may be the other leg's.
     const double ca = std::min(uk, x.x()) - margin, cb = std::max(uk, x.x()) + margin;
     const int il = std::max(0, std::min({P.n - 1, first_at(P, ca - 0.5 * W), first_at(P, ca) - 1}));
     const int ir = std::max(0, std::min(P.n - 1, std::max(first_at(P, cb + 0.5 * W), first_at(P, cb))));
