@@ -25,6 +25,10 @@ std::int64_t steady_ns() noexcept {
 
 bool finite(const Twist& t) noexcept { return t.linear_mm_s.allFinite() && t.angular_rad_s.allFinite(); }
 
+// A groove's plates parallel within 2 deg and offset by more than this at the groove: hi-lo.
+constexpr double kParallelSin = 0.0349;
+constexpr double kHiLoPx = 4.0;
+
 Vec3 clamp_norm(const Vec3& v, double max) noexcept {
   const double n = v.norm();
   return n > max ? Vec3(v * (max / n)) : v;
@@ -148,16 +152,40 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
       // sheet: its direction is taken from the sheet's edge, not from the root p0 (the face's
       // height would tilt the torch toward the upper sheet).
       const Vec2* a_from = extractor_.joint() == extract::Joint::lap ? r.features.points.find("edge") : nullptr;
-      if (a != nullptr) {
-        const Triangulated t = sensor_.pixel_to_camera(*a);
-        const Triangulated o = a_from != nullptr ? sensor_.pixel_to_camera(*a_from) : Triangulated{};
-        if (t.ok() && a_from == nullptr) p.side_l = base_T_cam * t.p - p.p_mm;
-        if (t.ok() && a_from != nullptr && o.ok()) p.side_l = base_T_cam.linear() * (t.p - o.p);
+      const Vec2* b_from = nullptr;
+      // A groove's sides are the line between its two top edges, unless the plates are
+      // parallel but offset at the groove (a hi-lo step, more than kHiLoPx): then that line
+      // tilts (2 mm: 9 deg, the tool point 2.35 mm off at the 15 mm pitch) and the plates' own
+      // direction is taken, either way from the groove centre.
+      Vec2 a_out, b_out;
+      if (groove && a != nullptr && b != nullptr) {
+        const extract::FittedLine* f1 = r.features.lines.find("f1");
+        const extract::FittedLine* f4 = r.features.lines.find("f4");
+        const Vec2* c0 = r.features.points.find("Te_c");
+        if (f1 != nullptr && f4 != nullptr && c0 != nullptr &&
+            std::abs(f1->dir.x() * f4->dir.y() - f1->dir.y() * f4->dir.x()) < kParallelSin) {
+          auto v_at = [](const extract::FittedLine& f, double u) {
+            return std::abs(f.dir.x()) > 1e-9 ? f.point.y() + (u - f.point.x()) * f.dir.y() / f.dir.x() : f.point.y();
+          };
+          if (std::abs(v_at(*f1, c0->x()) - v_at(*f4, c0->x())) > kHiLoPx) {
+            const Vec2 d = (f1->dir + f4->dir).normalized();
+            a_out = *c0 - 50.0 * d;
+            b_out = *c0 + 50.0 * d;
+            a_from = b_from = c0;
+            a = &a_out;
+            b = &b_out;
+          }
+        }
       }
-      if (b != nullptr) {
-        const Triangulated t = sensor_.pixel_to_camera(*b);
-        if (t.ok()) p.side_r = base_T_cam * t.p - p.p_mm;
-      }
+      auto side = [&](const Vec2* to, const Vec2* from, Vec3& out) {
+        if (to == nullptr) return;
+        const Triangulated t = sensor_.pixel_to_camera(*to);
+        const Triangulated o = from != nullptr ? sensor_.pixel_to_camera(*from) : Triangulated{};
+        if (t.ok() && from == nullptr) out = base_T_cam * t.p - p.p_mm;
+        if (t.ok() && from != nullptr && o.ok()) out = base_T_cam.linear() * (t.p - o.p);
+      };
+      side(a, a_from, p.side_l);
+      side(b, b_from, p.side_r);
       m.valid = true;
     }
   }

@@ -388,10 +388,10 @@ TEST(ExtractVGrooveSearch, TiltedTorchFramesNeverFarOff) {
 
 // The new scenarios in closed loop (lockstep, a few seconds each): they finish, within 0.1 mm
 // mean and 0.3 mm max, and track as much of the seam as the default scenario does (the first
-// ~40 mm are never tracked: the look-ahead fills with the arc off, issue 21). Hi-lo: the
-// torch tip stays on the seam, but the pipeline takes the torch's axis from the bisector of
-// Te_l and Te_r, which the 2 mm step tilts by ~9 deg: 2.35 mm of the tool point at the 15 mm
-// pitch (a pipeline limit, not the extractor's; only finishing and the tracked length here).
+// ~40 mm are never tracked: the look-ahead fills with the arc off, issue 21). Hi-lo: the line
+// between Te_l and Te_r, which the pipeline took the torch's axis from, tilts ~9 deg with the
+// 2 mm step (2.35 mm of the tool point at the 15 mm pitch); with the plates parallel and
+// offset the pipeline now takes their own direction (0.033 / 0.130 mm).
 TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
   auto run = [](const char* name) {
     runtime::SimReport rep;
@@ -412,9 +412,7 @@ TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
     EXPECT_EQ(r.state, "FINISHED") << name;
     EXPECT_TRUE(r.faults.empty()) << name;
     EXPECT_GE(r.tracked_length_mm / r.seam_length_mm, 0.95 * ref_share) << name;
-    if (std::string(name) != "v-groove-hi-lo.yaml") {
-      EXPECT_LE(r.tracking_error_mm.mean, 0.1) << name;
-      EXPECT_LE(r.tracking_error_mm.max, 0.3) << name;
-    }
+    EXPECT_LE(r.tracking_error_mm.mean, 0.1) << name;
+    EXPECT_LE(r.tracking_error_mm.max, 0.3) << name;
   }
 }
