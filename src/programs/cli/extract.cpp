@@ -1,5 +1,6 @@
 // seamtrack extract: joint feature points from laser-stripe images, one JSON line per image.
 #include "cli.hpp"
+#include "gray_image.hpp"
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
@@ -35,35 +36,6 @@ std::optional<extract::Joint> joint_from(const std::string& s) {
 
 nlohmann::json px(const Vec2& p) { return {p.x(), p.y()}; }
 
-/// Reads an image as 8-bit mono. Colour 8-bit images are converted; anything else is refused.
-bool read_gray(const std::string& file, cv::Mat& out, std::string& why) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) {
-    why = "cannot read image: no such file";
-    return false;
-  }
-  const cv::Mat m = cv::imread(file, cv::IMREAD_UNCHANGED);
-  if (m.empty()) {
-    why = "cannot read image: not an image format OpenCV can decode";
-    return false;
-  }
-  if (m.depth() != CV_8U) {
-    why = "not an 8-bit image (" + std::to_string(m.elemSize1() * 8) + "-bit samples; expected 8-bit mono)";
-    return false;
-  }
-  if (m.channels() == 1) {
-    out = m;
-  } else if (m.channels() == 3) {
-    cv::cvtColor(m, out, cv::COLOR_BGR2GRAY);
-  } else if (m.channels() == 4) {
-    cv::cvtColor(m, out, cv::COLOR_BGRA2GRAY);
-  } else {
-    why = "unsupported image with " + std::to_string(m.channels()) + " channels (expected 8-bit mono)";
-    return false;
-  }
-  if (!out.isContinuous()) out = out.clone();
-  return true;
-}
 
 // One row per column: u, v (sub-pixel, empty when no stripe), the column's state, its peak
 // gray and the stripe's width there.

@@ -11,6 +11,7 @@
 // before it is printed: it loads as the joint section of a cell config, and the template it
 // describes finds the same joint in every image.
 #include "cli.hpp"
+#include "gray_image.hpp"
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/runtime/extraction.hpp"
@@ -73,35 +74,6 @@ const char* joint_name(extract::Joint j) {
   return "?";
 }
 
-/// Reads an image as 8-bit mono (as `seamtrack extract` does).
-bool read_gray(const std::string& file, cv::Mat& out, std::string& why) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) {
-    why = "cannot read image: no such file";
-    return false;
-  }
-  const cv::Mat m = cv::imread(file, cv::IMREAD_UNCHANGED);
-  if (m.empty()) {
-    why = "cannot read image: not an image format OpenCV can decode";
-    return false;
-  }
-  if (m.depth() != CV_8U) {
-    why = "not an 8-bit image (expected 8-bit mono)";
-    return false;
-  }
-  if (m.channels() == 1) {
-    out = m;
-  } else if (m.channels() == 3) {
-    cv::cvtColor(m, out, cv::COLOR_BGR2GRAY);
-  } else if (m.channels() == 4) {
-    cv::cvtColor(m, out, cv::COLOR_BGRA2GRAY);
-  } else {
-    why = "unsupported image with " + std::to_string(m.channels()) + " channels (expected 8-bit mono)";
-    return false;
-  }
-  if (!out.isContinuous()) out = out.clone();
-  return true;
-}
 
 /// The templates tried on each image, in turn, until one finds the joint: the extractor's
 /// defaults, then wider ones (a very wide template lets more stray corners compete, so a
