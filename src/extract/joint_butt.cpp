@@ -407,7 +407,7 @@ struct ButtCand {
   double score = 0;
   bool step = false;
   Line L, R;
-  Vec2 el, er, p0;
+  Vec2 el = Vec2::Zero(), er = Vec2::Zero(), p0 = Vec2::Zero();
 };
 
 }  // namespace
