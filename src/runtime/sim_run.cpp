@@ -97,6 +97,34 @@ class TargetCurve {
     return r;
   }
 
+  /// The distance from p to the curve continued straight past its ends (a torch just before
+  /// the start or past the end is off the seam by its lateral distance only).
+  double distance_extended(const Vec3& p, const Nearest& n) const {
+    if (q_.size() < 2 || (n.index != 0 && n.index + 1 != q_.size())) return n.distance_mm;
+    const std::size_t a = n.index == 0 ? 0 : q_.size() - 1, b = n.index == 0 ? 1 : q_.size() - 2;
+    const Vec3 t = (q_[a].translation() - q_[b].translation()).normalized();  // outward
+    const Vec3 d = p - q_[a].translation();
+    if (d.dot(t) <= 0) return n.distance_mm;
+    return (d - d.dot(t) * t).norm();
+  }
+
+  /// Arc length along the seam of the point nearest p, continued along the curve's tangent
+  /// past either end (negative before the start, above the length past the end).
+  double along(const Vec3& p) const {
+    const Nearest n = nearest(p, kNone);
+    if (q_.size() < 2) return n.s_mm;
+    if (n.index == 0) {
+      const Vec3 t = (q_[1].translation() - q_[0].translation()).normalized();
+      return std::min(n.s_mm, (p - q_[0].translation()).dot(t));
+    }
+    if (n.index + 1 == q_.size()) {
+      const std::size_t e = q_.size() - 1;
+      const Vec3 t = (q_[e].translation() - q_[e - 1].translation()).normalized();
+      return std::max(n.s_mm, s_[e] + (p - q_[e].translation()).dot(t));
+    }
+    return n.s_mm;
+  }
+
   const Transform& at(std::size_t i) const { return q_[i]; }
   std::size_t size() const { return q_.size(); }
   static constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
@@ -235,6 +263,24 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
     }
     last_eval_t = t;
   };
+  // Where along the seam the arc went on (first) and off (last), from the true tool pose at
+  // the cycle the welder's state changed (also after the run's end, while the robot stops).
+  bool arc_was_on = false;
+  double s_arc_on = 0, s_arc_off = 0;
+  auto watch_weld = [&](double t) {
+    const bool on = welder.state(t).arc == hal::ArcState::on;
+    if (on == arc_was_on) return;
+    const double s = truth.along(robot.true_pose_now().translation());
+    if (on && !rep.weld) {
+      rep.weld.emplace();
+      s_arc_on = s;
+    }
+    if (!on) {
+      s_arc_off = s;
+      rep.weld->off_seen = true;
+    }
+    arc_was_on = on;
+  };
 
   auto evaluate = [&](const CycleSample& c) {
     if (ended.load(std::memory_order_relaxed)) return;
@@ -267,7 +313,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
     const double ang_deg = rotation_angle_between(tool.linear(), truth.at(n.index).linear()) * kRadToDeg;
     const bool tracking = c.state == PipelineState::tracking || c.state == PipelineState::finishing;
     if (tracking) {
-      err.add(n.distance_mm);
+      err.add(truth.distance_extended(tool.translation(), n));
       ang.add(ang_deg);
       if (!tracking_started) s_first = n.s_mm;
       tracking_started = true;
@@ -314,6 +360,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
           post_done.store(true, std::memory_order_release);
         }
       }
+      if (!post_done.load(std::memory_order_relaxed)) watch_weld(t);
       if (!ended.load(std::memory_order_relaxed)) {
         watch_arc(t);
         // The supervisor latched in this cycle (it runs after the motion thread, before us):
@@ -387,6 +434,13 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
       fr.arc_was_on = info.arc_was_on;
     }
     rep.fault_records.push_back(fr);
+  }
+  if (rep.weld) {
+    // An arc still on when the run stopped: it "went off" where the torch is now.
+    if (arc_was_on) s_arc_off = truth.along(robot.true_pose_now().translation());
+    rep.weld->start_gap_mm = s_arc_on;
+    rep.weld->end_gap_mm = rep.seam_length_mm - s_arc_off;
+    rep.weld->welded_mm = s_arc_off - s_arc_on;
   }
   const hal::WelderState ws_end = welder.state(clock.now_s());
   // What was commanded last (the simulated arc takes arc_off_delay to die out, and time

@@ -95,6 +95,15 @@ struct SimReport {
   double arc_on_s = -1;          // first time the arc burned (-1: never)
   double arc_burn_s = 0;         // total time it burned
   bool arc_on_at_end = false;    // must be false whatever happened
+  /// Where the arc burned, along the true seam (the torch's tool point projected on the true
+  /// target curve, continued straight past its ends): from the seam's start to where the arc
+  /// first went on, from where it last went off to the seam's end (negative: burning before
+  /// the start or past the end), and the length between (empty: the arc never burned).
+  struct Weld {
+    double start_gap_mm = 0, end_gap_mm = 0, welded_mm = 0;
+    bool off_seen = false;  // the arc went off before the run's end (else end_gap is where the torch was)
+  };
+  std::optional<Weld> weld;
   /// After a latched fault or the end, the run goes on (up to 1 s of simulated time) until the
   /// robot's true speed is below 0.001 mm/s: how long that took (empty: it did not stop).
   std::optional<double> robot_stopped_after_ms;
