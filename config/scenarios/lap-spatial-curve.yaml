@@ -1,6 +1,6 @@
 # Lap joint (3 mm top sheet) along a spatial curve: the seam climbs 45 mm over its length.
 seed: 13
-duration_s: 45
+duration_s: 55
 workpiece:
   joint: lap
   thickness_mm: 3

@@ -5,7 +5,7 @@
 # 13 real images.
 #   seamtrack render --config config/sim-cell.yaml --scenario config/scenarios/real-sensor-look.yaml --out /tmp/frames
 seed: 3
-duration_s: 30
+duration_s: 45
 workpiece:
   joint: v_groove
   groove_angle_deg: 60

@@ -1,10 +1,10 @@
 # The issue's example: the default spatial V-groove (v-groove-spatial.yaml: the cell's 10 mm
-# plate) with a camera stall at 8 s and a 5 mm robot deviation at 12 s. The torch tracks with
-# the arc on from about 6 s; the supervisor sees no frame for camera_timeout_ms and turns the
+# plate) with a camera stall at 12 s and a 5 mm robot deviation at 16 s. The torch starts
+# before the seam (the look-ahead plus 35 mm) and tracks with the arc on from about 10 s; the supervisor sees no frame for camera_timeout_ms and turns the
 # arc off and stops the robot at the first fault (FAULT camera_timeout, docs/safety.md).
 #   seamtrack sim --config config/sim-cell.yaml --scenario config/scenarios/v-groove-faults.yaml --json
 seed: 7
-duration_s: 20
+duration_s: 25
 workpiece:
   joint: v_groove
   groove_angle_deg: 60
@@ -20,5 +20,5 @@ imaging:
 robot:
   start_offset_mm: [0, 2, 1]
 faults:
-  - {at_s: 8.0, type: camera_stall}
-  - {at_s: 12.0, type: robot_deviation, mm: 5}
+  - {at_s: 12.0, type: camera_stall}
+  - {at_s: 16.0, type: robot_deviation, mm: 5}

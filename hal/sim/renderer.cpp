@@ -1022,10 +1022,10 @@ void StripeRenderer::render(const Stripe& stripe, const Transform& base_T_camera
   }
   truth.glare_center_px = gc;
 
-  if (p_.spatter > 0) draw_spatter(gc, truth);
+  if (p_.spatter > 0 && arc_light_) draw_spatter(gc, truth);
 
   bool glare = false;
-  if (p_.arc_glare > 0) {
+  if (p_.arc_glare > 0 && arc_light_) {
     Rng rng(p_.seed, frame_index, kStreamGlare);
     const double flicker = rng.uniform(0.8, 1.2);
     const double ra = 0.28 * h_ * rng.uniform(0.9, 1.1), rb = 0.9 * h_;

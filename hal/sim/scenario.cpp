@@ -33,6 +33,7 @@ constexpr std::array all_stall_threads{StallThread::capture, StallThread::extrac
                                        StallThread::motion, StallThread::supervisor};
 constexpr std::array all_presets{ImagingPreset::none, ImagingPreset::real_sensor};
 constexpr std::array all_profiles{StripeProfile::gaussian, StripeProfile::flat_top};
+constexpr std::array all_arc_lights{ArcLight::with_arc, ArcLight::always};
 
 /// Consecutive seam points closer than this are a mistake (SeamCurve itself needs 1e-6 mm).
 constexpr double kMinPointDistanceMm = 1e-3;
@@ -120,6 +121,12 @@ config::Schema build_schema() {
   t.map("imaging", "How the camera's images are disturbed.").def_note("defaults");
   t.number("imaging.spatter", "", 0, 1, "Welding spatter: 0 none … 1 heavy.").def("0");
   t.number("imaging.arc_glare", "", 0, 1, "Glare of the arc: 0 none … 1 strong.").def("0");
+  t.choice("imaging.arc_light", config::names_of(all_arc_lights),
+           "When spatter and arc_glare are in the images: with_arc, only while the simulated "
+           "welder's arc burns (as on a real cell, where the camera sees the laser alone before "
+           "ignition), or always, in every frame.")
+      .def("with_arc")
+      .noun("arc light");
   t.number("imaging.corrupt_frame_ratio", "", 0, 1, "Probability that a frame is garbage.")
       .def("0");
   t.number("imaging.pixel_noise", "", 0, 50, "Standard deviation of the additive gray-level noise.")
@@ -192,8 +199,11 @@ config::Schema build_schema() {
          "normal at tracking.pitch_mm above the seam start).")
       .def("[0, 0, 0]");
   t.number("robot.start_s_mm", "mm", 0, 100000,
-           "Arc length along the seam where the torch starts; less than the seam's length.")
-      .def("0");
+           "Arc length along the seam where the torch starts; less than the seam's length. Without "
+           "it the torch starts before the seam, by the laser's look-ahead at the working pitch plus "
+           "35 mm, and the arc goes on where the torch reaches the seam's start as the camera "
+           "measured it.")
+      .def_note("before the seam's start");
 
   // ---- faults ----
   t.map("faults", "Scripted faults, in any order.").sequence().def_note("none");
@@ -430,6 +440,8 @@ class Loader {
     };
     if (const auto prof = r.choice("stripe_profile", all_profiles); prof && given("stripe_profile"))
       im.stripe_profile = *prof;
+    if (const auto light = r.choice("arc_light", all_arc_lights); light && given("arc_light"))
+      im.arc_light = *light;
     const std::pair<const char*, double*> fields[] = {
         {"spatter", &im.spatter},
         {"arc_glare", &im.arc_glare},
@@ -537,6 +549,14 @@ const char* to_string(ImagingPreset p) {
   switch (p) {
     case ImagingPreset::none: return "none";
     case ImagingPreset::real_sensor: return "real_sensor";
+  }
+  return "?";
+}
+
+const char* to_string(ArcLight a) {
+  switch (a) {
+    case ArcLight::with_arc: return "with_arc";
+    case ArcLight::always: return "always";
   }
   return "?";
 }

@@ -102,6 +102,10 @@ class SimCamera final : public hal::Camera {
       return fail(hal::CameraStatus::disconnected, "sim camera: disconnected (scripted camera_disconnect)");
     }
     const Transform pose = cell_.robot_->true_pose_at(t_k);
+    // Glare and spatter come from the arc: seen while it burns (or always, if the scenario
+    // says so).
+    cell_.renderer_.set_arc_light(cell_.scenario_.imaging.arc_light == ArcLight::always ||
+                                  cell_.welder_->state(t_k).arc == hal::ArcState::on);
     hal::Image8& target = full_roi_ ? dst : full_;
     cell_.render_at(pose, next_index_, s_hint_, target, truth_);
     if (truth_.stripe_status == StripeStatus::ok) s_hint_ = truth_.s_mm;
@@ -209,10 +213,20 @@ SimCell::~SimCell() = default;
 
 hal::Camera& SimCell::camera() { return *camera_; }
 
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
+  if (!std::isfinite(standoff_mm)) return std::nullopt;
+  const LaserPlane p = plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
+  return p.line_parameter(Vec3(0, 0, standoff_mm), Vec3::UnitX());
+}
+
 Transform SimCell::start_pose() const {
   // Where an integrator teaches the start: on the seam's normal at the working pitch (the
-  // torch's stand-off, tracking.pitch_mm) above the seam start, then the scenario's offset.
-  Transform p = workpiece_.tool_pose_on_seam(scenario_.robot.start_s_mm);
+  // torch's stand-off, tracking.pitch_mm) above the seam at start_s_mm, then the scenario's
+  // offset. By default the torch stands before the seam, on its start tangent's continuation,
+  // far enough back that the camera sees the start kStartMarginMm before the torch gets there.
+  const double s0 = scenario_.robot.start_s_mm.value_or(
+      -(std::max(0.0, laser_look_ahead_mm(cell_, cell_.tracking.pitch_mm).value_or(0.0)) + kStartMarginMm));
+  Transform p = workpiece_.tool_pose_on_seam(s0);
   p.translation() -= cell_.tracking.pitch_mm * p.linear().col(2);
   p.translation() += scenario_.robot.start_offset_mm;
   return p;

@@ -386,7 +386,18 @@ void PathBuilder::emit_up_to(std::uint64_t last_seq) noexcept {
       in.camera_mm = sp.camera_mm;
     }
     in.z_hint = z_prev_;
-    const Posture post = torch_posture(in);
+    Posture post = torch_posture(in);
+    if (post.ok() && !in.has_next && !x_prev_.isZero()) {
+      // The seam's last point (flush()): no P_(i+k) to aim X at, and its window's sides come
+      // from the stripes shortening at the plates' end. The torch keeps the previous point's
+      // orientation for this last step (re-orienting 2 deg within it moved the tool point
+      // 0.33 mm off on the bent V-groove, config/scenarios/v-groove-spatial-bent.yaml).
+      Mat3 r;
+      r.col(0) = x_prev_;
+      r.col(2) = (z_prev_ - z_prev_.dot(x_prev_) * x_prev_).normalized();
+      r.col(1) = r.col(2).cross(r.col(0));
+      if (r.allFinite()) post.r = r;
+    }
     if (!post.ok() || !pos.allFinite()) {
       ++stats_.failed;
       continue;

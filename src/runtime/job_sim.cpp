@@ -17,11 +17,7 @@
 namespace seamtrack::runtime {
 
 std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
-  // The laser plane in the tool frame, cut with the line y = 0, z = standoff (the tool's X
-  // axis at standoff 0).
-  if (!std::isfinite(standoff_mm)) return std::nullopt;
-  const LaserPlane p = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
-  return p.line_parameter(Vec3(0, 0, standoff_mm), Vec3::UnitX());
+  return sim::laser_look_ahead_mm(cell, standoff_mm);
 }
 
 Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm) {

@@ -119,6 +119,24 @@ ExtractionStage::ExtractionStage(const PipelineConfig& cfg, int width, int heigh
       extractor_(cfg.joint, width, height, cfg.extractor, sensor_),
       max_extrapolation_s_(cfg.pose_extrapolation_s) {}
 
+bool ExtractionStage::lit_where_stripe_was(const GrayView& view, const extract::CenterLine* line) const noexcept {
+  if (stripe_sample_count_ == 0 || view.data == nullptr) return false;
+  int lit = 0, missing = 0;
+  for (int i = 0; i < stripe_sample_count_; ++i) {
+    const auto [u, v] = stripe_samples_[static_cast<std::size_t>(i)];
+    if (u < 0 || u >= view.width) continue;
+    // Only where the stripe is missing now: a stripe that ends at the plates' end is dark there.
+    if (line != nullptr && u < line->width && line->ok(u)) continue;
+    ++missing;
+    int best = 0;
+    for (int y = std::max(0, v - kBlindRows); y <= std::min(view.height - 1, v + kBlindRows); ++y)
+      best = std::max(best, static_cast<int>(view.data[static_cast<std::size_t>(y) * static_cast<std::size_t>(view.stride) +
+                                                        static_cast<std::size_t>(u)]));
+    lit += best >= kBlindGray ? 1 : 0;
+  }
+  return 2 * missing >= stripe_sample_count_ && lit >= kBlindLitShare * missing;
+}
+
 SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcept {
   const std::int64_t t0 = steady_ns();
   SeamMsg m;
@@ -133,6 +151,20 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
     int corrupt = 0;
     for (const extract::ColumnState c : r.line->state) corrupt += c == extract::ColumnState::corrupt ? 1 : 0;
     m.unreadable = 2 * corrupt >= r.line->width;
+  }
+  if (!r.valid) {
+    m.blinded = lit_where_stripe_was(view, r.line);
+  } else if (r.line != nullptr && r.line->valid_count > 0) {
+    // Remember where this stripe lies: kBlindSamples of its columns, evenly spread.
+    const extract::CenterLine& l = *r.line;
+    int n = 0;
+    const int span = l.u_max - l.u_min + 1;
+    for (int i = 0; i < kBlindSamples && span > 0; ++i) {
+      const int u = l.u_min + static_cast<int>(static_cast<long>(span) * i / kBlindSamples);
+      if (!l.ok(u)) continue;
+      stripe_samples_[static_cast<std::size_t>(n++)] = {u, static_cast<int>(std::lround(l.v[static_cast<std::size_t>(u)]))};
+    }
+    stripe_sample_count_ = n;
   }
   const std::optional<Transform> pose = poses.pose_at(frame.t_s, max_extrapolation_s_);
   if (pose) {
@@ -275,11 +307,16 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     pauta_.push(m.point);
     return drain(out, proc_ns + (steady_ns() - t0));
   }
-  const bool short_stripe = m.stripe_length_px < end_stripe_ratio_ * stripe_px_;
+  // A stripe hidden by light (glare, a white-out) is not a short one: the plates go on.
+  const bool short_stripe = !m.blinded && m.stripe_length_px < end_stripe_ratio_ * stripe_px_;
   // Extraction failures count toward the supervisor's limit, except a stripe that is
-  // shortening (maybe the plates' end, judged below); a frame without a robot pose is not
-  // the camera's failure.
-  if (!m.extracted && (m.unreadable || !(m.stripe_length_px < shortening_ratio_ * stripe_px_))) ++invalid_all_;
+  // shortening (maybe the plates' end, judged below) and, before the seam's first point, any
+  // readable frame (the torch placed before the plates' start sees no joint yet: the approach's
+  // distance bound, no_seam_found, ends a search that finds none); a frame without a robot
+  // pose is not the camera's failure.
+  if (!m.extracted &&
+      (m.unreadable || (have_valid_ && !(m.stripe_length_px < shortening_ratio_ * stripe_px_))))
+    ++invalid_all_;
   if (!have_valid_) return 0;
   // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
   // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)

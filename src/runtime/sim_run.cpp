@@ -312,8 +312,9 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
     hint = n.index;
     const double ang_deg = rotation_angle_between(tool.linear(), truth.at(n.index).linear()) * kRadToDeg;
     const bool tracking = c.state == PipelineState::tracking || c.state == PipelineState::finishing;
+    const double err_mm = truth.distance_extended(tool.translation(), n);
     if (tracking) {
-      err.add(truth.distance_extended(tool.translation(), n));
+      err.add(err_mm);
       ang.add(ang_deg);
       if (!tracking_started) s_first = n.s_mm;
       tracking_started = true;
@@ -326,7 +327,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
       row.status = c.status;
       row.evaluated = tracking;
       row.s_mm = n.s_mm;
-      row.error_mm = n.distance_mm;
+      row.error_mm = err_mm;
       row.orientation_deg = ang_deg;
       row.tool_mm = tool.translation();
       row.truth_mm = n.point;

@@ -37,6 +37,8 @@ sim::Scenario scenario(config::JointType joint, double spatter) {
   s.workpiece.seam_points_mm = {Vec3(400, -120, 200), Vec3(410, 0, 205), Vec3(400, 130, 210)};
   s.imaging.spatter = spatter;
   s.imaging.arc_glare = spatter;
+  s.imaging.arc_light = sim::ArcLight::always;  // the welder stays off here: spatter and glare anyway
+  s.robot.start_s_mm = 0;                        // the camera on the seam from the first frame
   s.imaging.pixel_noise = 3;
   s.imaging.corrupt_frame_ratio = 0.05;
   return s;

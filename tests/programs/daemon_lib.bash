@@ -89,7 +89,9 @@ term() {
 # The short straight V-groove of daemon.sh: APPROACH until ~6 s, TRACKING (arc on) to ~13 s.
 # The short straight V-groove: 110 mm on the cell's 10 mm plate; the torch starts 50 mm
 # behind the first stripe it sees (APPROACH, some 6 s), then tracks the rest (TRACKING with
-# the arc on, FINISHED at ~13 s).
+# the arc on, FINISHED at ~13 s). robot.start_s_mm: 0 puts the torch on the seam's start (by
+# default it starts before the seam and the arc goes on at the start, some 4 s later: sim.sh
+# checks that in lockstep); the real-time runs stay short.
 cat > "$work/short.yaml" <<'YAML'
 seed: 4
 duration_s: 60
@@ -106,6 +108,7 @@ imaging:
   pixel_noise: 2
 robot:
   start_offset_mm: [0, 1, 0]
+  start_s_mm: 0
 faults: []
 YAML
 # with_fault FAULT: the short scenario with one scripted fault (a YAML flow mapping) on stdout.

@@ -404,14 +404,14 @@ TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
                 rep.tracked_length_mm, rep.seam_length_mm);
     return rep;
   };
-  const runtime::SimReport ref = run("v-groove-spatial.yaml");
-  ASSERT_EQ(ref.state, "FINISHED");
-  const double ref_share = ref.tracked_length_mm / ref.seam_length_mm;
-  for (const char* name : {"v-groove-spatial-bent.yaml", "v-groove-6mm.yaml", "v-groove-hi-lo.yaml"}) {
+  // The torch starts before the seam (the scenarios' default): at least 95 % of each seam is
+  // tracked (72-82 % when the torch started on the seam's start, the arc on 50 mm later).
+  for (const char* name : {"v-groove-spatial.yaml", "v-groove-spatial-bent.yaml", "v-groove-6mm.yaml",
+                           "v-groove-hi-lo.yaml"}) {
     const runtime::SimReport r = run(name);
     EXPECT_EQ(r.state, "FINISHED") << name;
     EXPECT_TRUE(r.faults.empty()) << name;
-    EXPECT_GE(r.tracked_length_mm / r.seam_length_mm, 0.95 * ref_share) << name;
+    EXPECT_GE(r.tracked_length_mm / r.seam_length_mm, 0.95) << name;
     EXPECT_LE(r.tracking_error_mm.mean, 0.1) << name;
     EXPECT_LE(r.tracking_error_mm.max, 0.3) << name;
   }

@@ -67,8 +67,13 @@ void expect_completed(const SimReport& r) {
   EXPECT_EQ(r.state, "FINISHED");
   EXPECT_TRUE(r.faults.empty());
   EXPECT_EQ(r.queue_drops, 0u);
-  // The torch starts look_ahead_mm (50) behind the first stripe the sensor sees.
-  EXPECT_GT(r.tracked_length_mm, r.seam_length_mm - 50 - 20);
+  // The torch starts before the seam (the scenarios' default): the arc goes on within 1 mm of
+  // the seam's start (issue 21; 50-53 mm when the torch started on the start), and at least
+  // 95 % of the seam is tracked.
+  EXPECT_GE(r.tracked_length_mm, 0.95 * r.seam_length_mm);
+  ASSERT_TRUE(r.weld.has_value()) << "the arc never burned";
+  EXPECT_GE(r.weld->start_gap_mm, 0.0);
+  EXPECT_LE(r.weld->start_gap_mm, 1.0);
   EXPECT_GT(r.tracking_error_mm.n, 1000u);
 }
 
@@ -100,6 +105,24 @@ TEST(PipelineClosedLoop, HeavySpatterAndFivePercentCorruptFrames) {
   EXPECT_GT(r.outliers_rejected, 0u);
 }
 
+// v-groove-spatial-spatter.yaml: from the arc's ignition the glare (0.8) saturates the groove
+// at the working pitch in every frame (ExtractVGrooveSearch.SpatialSpatterScenarioFrames), so
+// the stripe vanishes into light. That is not the plates' end: before the check for light
+// where the stripe was (SeamMsg::blinded) the planner took it for one and the run FINISHED
+// after 53 of 308 mm with the arc off, as if the seam were done. Now the path goes stale and
+// the supervisor stops the weld (a fault, not a finish).
+TEST(PipelineClosedLoop, ACameraBlindedByTheArcNeverFinishesTheWeld) {
+  const SimReport r = run(test::sim_cell(), scenario("v-groove-spatial-spatter.yaml"));
+  print("v-groove-spatial-spatter.yaml", r);
+  expect_within_limits(r);
+  EXPECT_EQ(r.state, "FAULT");
+  ASSERT_FALSE(r.faults.empty());
+  EXPECT_TRUE(r.faults.front() == "seam_lost" || r.faults.front() == "invalid_frames") << r.faults.front();
+  EXPECT_FALSE(r.arc_on_at_end);
+  ASSERT_TRUE(r.weld.has_value()) << "the arc went on (the approach saw the groove before ignition)";
+  EXPECT_LT(r.weld->welded_mm, 0.5 * r.seam_length_mm);
+}
+
 TEST(PipelineClosedLoop, FiveTimesTheTravelSpeedStaysOnTheSeam) {
   // 40 mm/s instead of 8, on the straight V-groove and the curved fillet: the law is slowed
   // by its 45 deg/s angular limit and the torch falls back now and then, the laser ahead of
@@ -110,6 +133,10 @@ TEST(PipelineClosedLoop, FiveTimesTheTravelSpeedStaysOnTheSeam) {
     config::CellConfig cell = test::sim_cell();
     cell.tracking.travel_speed_mm_s = 40;
     sim::Scenario sc = scenario(name);
+    // The torch on the seam's start. From before the start (the default), at 40 mm/s the
+    // straight groove's orientation swings +-8 deg after the start and the run faults
+    // seam_lost at 154 mm (issue 21, docs/pipeline.md "Known limits").
+    sc.robot.start_s_mm = 0;
     const SimReport r = run(cell, sc);
     print((std::string(name) + " at 40 mm/s").c_str(), r);
     EXPECT_EQ(r.state, "FINISHED") << name;
@@ -191,6 +218,7 @@ TEST(PipelineFaults, CameraStallStopsTheArcAndTheTorch) {
   runtime::SimRunOptions opt;
   opt.keep_trace = true;
   sim::Scenario sc = scenario("v-groove-spatial.yaml");
+  sc.robot.start_s_mm = 0;  // the torch on the seam's start: tracking with the arc on at 8 s
   sim::Fault stall;
   stall.type = sim::FaultType::camera_stall;
   stall.at_s = 8;

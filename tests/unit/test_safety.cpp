@@ -325,7 +325,11 @@ TEST(SupervisorLogic, TheFlightRecorderKeepsTheLastCycles) {
 sim::Scenario spatial() {
   const auto r = sim::load_scenario(std::string(SEAMTRACK_SOURCE_DIR) + "/config/scenarios/v-groove-spatial.yaml");
   EXPECT_TRUE(r.ok());
-  return r.scenario.value_or(sim::Scenario{});
+  sim::Scenario sc = r.scenario.value_or(sim::Scenario{});
+  // The torch on the seam's start (the arc on from about 6 s), as the faults' times assume
+  // (by default the torch starts before the seam, the arc on from about 10 s).
+  sc.robot.start_s_mm = 0;
+  return sc;
 }
 
 runtime::SimReport run_with(const sim::Fault& f, double duration_s = 20) {

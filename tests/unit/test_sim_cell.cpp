@@ -25,6 +25,7 @@ Scenario straight(config::JointType joint) {
   s.workpiece.root_gap_mm = 0.5;
   s.workpiece.thickness_mm = 5;
   s.workpiece.seam_points_mm = {Vec3(400, -120, 200), Vec3(400, 130, 200)};
+  s.robot.start_s_mm = 0;  // the torch on the seam's start: the camera sees the seam at once
   s.imaging.pixel_noise = 0;
   s.imaging.speckle = 0;
   return s;
@@ -94,6 +95,41 @@ TEST(SimCell, CameraDeliversFramesAtItsRateWithIncreasingTimestamps) {
   const double deadline = rig.clock.now_s() + period / 2;
   EXPECT_EQ(rig.cam().grab(deadline, rig.img, m), hal::CameraStatus::timeout);
   EXPECT_NEAR(rig.clock.now_s(), deadline, 1e-12);
+}
+
+// Glare and spatter come from the arc: before ignition the camera sees the laser alone
+// (imaging.arc_light: with_arc, the default), while the arc burns both are there; with
+// arc_light: always they are there in every frame.
+TEST(SimCell, ArcLightOnlyWhileTheArcBurns) {
+  for (const ArcLight light : {ArcLight::with_arc, ArcLight::always}) {
+    SCOPED_TRACE(to_string(light));
+    Scenario sc = straight(config::JointType::v_groove);
+    sc.imaging.spatter = 0.8;
+    sc.imaging.arc_glare = 0.5;
+    sc.imaging.arc_light = light;
+    Rig rig(sc);
+    ASSERT_TRUE(rig.cell->welder().connect());
+    rig.open_and_start();
+    auto grab = [&]() {
+      hal::FrameMeta m;
+      EXPECT_EQ(rig.cam().grab(rig.clock.now_s() + 0.2, rig.img, m), hal::CameraStatus::ok) << rig.cam().last_error();
+      FrameTruth t;
+      EXPECT_TRUE(rig.cell->truth_of(m.sequence, t));
+      return t;
+    };
+    for (int k = 0; k < 3; ++k) {
+      const FrameTruth t = grab();
+      EXPECT_EQ(t.effects.arc_glare, light == ArcLight::always) << "arc off, frame " << k;
+      EXPECT_EQ(t.effects.spatter_blobs + t.effects.spatter_streaks > 0, light == ArcLight::always);
+    }
+    ASSERT_EQ(rig.cell->welder().arc_on(rig.clock.now_s()), hal::WelderCommandStatus::ok);
+    for (int k = 0; k < 3; ++k) (void)grab();  // frames within the arc-on delay (50 ms)
+    for (int k = 0; k < 3; ++k) {
+      const FrameTruth t = grab();
+      EXPECT_TRUE(t.effects.arc_glare) << "arc on, frame " << k;
+      EXPECT_GT(t.effects.spatter_blobs + t.effects.spatter_streaks, 0);
+    }
+  }
 }
 
 TEST(SimCell, CameraCropsToTheRoi) {

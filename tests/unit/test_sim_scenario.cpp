@@ -130,7 +130,7 @@ TEST(SimScenarioLoad, TheFaultExampleHasItsValuesInInternalUnits) {
   ASSERT_TRUE(r.ok());
   const Scenario& s = *r.scenario;
   EXPECT_EQ(s.seed, 7u);
-  EXPECT_DOUBLE_EQ(s.duration_s, 20);
+  EXPECT_DOUBLE_EQ(s.duration_s, 25);
   EXPECT_EQ(s.workpiece.joint, config::JointType::v_groove);
   EXPECT_NEAR(s.workpiece.groove_angle_rad, 60 * kDeg, 1e-12);
   EXPECT_DOUBLE_EQ(s.workpiece.root_gap_mm, 1.0);
@@ -140,10 +140,10 @@ TEST(SimScenarioLoad, TheFaultExampleHasItsValuesInInternalUnits) {
   EXPECT_EQ(s.robot.start_offset_mm, Vec3(0, 2, 1));
   ASSERT_EQ(s.faults.size(), 2u);
   EXPECT_EQ(s.faults[0].type, FaultType::camera_stall);
-  EXPECT_DOUBLE_EQ(s.faults[0].at_s, 8);
+  EXPECT_DOUBLE_EQ(s.faults[0].at_s, 12);
   EXPECT_DOUBLE_EQ(s.faults[0].duration_s, 0);
   EXPECT_EQ(s.faults[1].type, FaultType::robot_deviation);
-  EXPECT_DOUBLE_EQ(s.faults[1].at_s, 12);
+  EXPECT_DOUBLE_EQ(s.faults[1].at_s, 16);
   EXPECT_DOUBLE_EQ(s.faults[1].mm, 5);
 }
 
@@ -181,7 +181,7 @@ TEST(SimScenarioLoad, MinimalFileGetsTheDocumentedDefaults) {
   EXPECT_DOUBLE_EQ(s.imaging.peak_gray, 320);
   EXPECT_DOUBLE_EQ(s.imaging.background_gray, 6);
   EXPECT_EQ(s.robot.start_offset_mm, Vec3::Zero());
-  EXPECT_DOUBLE_EQ(s.robot.start_s_mm, 0);
+  EXPECT_FALSE(s.robot.start_s_mm.has_value());  // before the seam's start (SimCell::start_pose)
   EXPECT_TRUE(s.faults.empty());
   EXPECT_EQ(s.source_file, "s.yaml");
 }
@@ -629,6 +629,7 @@ TEST(SimScenarioDocs, EveryDocumentedKeyIsAccepted) {
       {"faults[].at_s", "1"},
       {"faults[].type", "robot_deviation"},
       {"faults[].mm", "2"},
+      {"robot.start_s_mm", "0"},
   };
   std::string text;
   std::size_t written = 0;

@@ -175,6 +175,11 @@ struct SeamMsg {
   SeamPoint point;             // base frame (valid only)
   Vec3 camera_mm = Vec3::Zero();  // camera origin at t_s (has_pose)
   double stripe_length_px = 0;    // total length of the stripe's segments (valid or not)
+  /// Not extracted, and lit where the last good stripe lay and this frame has none
+  /// (ExtractionStage::lit_where_stripe_was): glare or a white-out hides the line, so a short
+  /// stripe here is not the plates' end. Such frames still do not count toward
+  /// safety.max_invalid_frames (a short stripe never does); the path going stale stops them.
+  bool blinded = false;
   std::int64_t proc_ns = 0;    // CPU-side processing time of this frame so far (steady_clock)
 };
 
@@ -256,11 +261,23 @@ class ExtractionStage {
   SeamMsg process(const Frame& frame, PoseHistory& poses) noexcept;
   const extract::ExtractResult& last() const noexcept { return *last_; }
 
+  static constexpr int kBlindSamples = 64;     // points kept along the last good stripe
+  static constexpr int kBlindGray = 230;       // "lit": this gray or more within kBlindRows
+  static constexpr int kBlindRows = 4;         // rows either side of the sampled point
+  static constexpr double kBlindLitShare = 0.9;
+
  private:
+  /// Whether the frame is lit where the last good stripe was and `line` (this frame's, may
+  /// be null) has none: at least half of the samples missing, kBlindLitShare of those lit.
+  bool lit_where_stripe_was(const GrayView& view, const extract::CenterLine* line) const noexcept;
+
   SensorModel sensor_;
   extract::Extractor extractor_;
   double max_extrapolation_s_;
   const extract::ExtractResult* last_ = nullptr;
+  // Points of the last extracted frame's stripe (column, row), spread along it.
+  std::array<std::array<int, 2>, kBlindSamples> stripe_samples_{};
+  int stripe_sample_count_ = 0;
 };
 
 class PlannerStage {

@@ -143,6 +143,11 @@ class StripeRenderer {
   /// Replaces the parameters (rescales the noise tables; no allocation).
   void set_params(const ImagingParams& params);
   const ImagingParams& params() const { return p_; }
+
+  /// Whether the arc's light (arc_glare and spatter) is drawn in the next frames: a simulated
+  /// cell turns it off while its welder's arc is off (default on).
+  void set_arc_light(bool on) noexcept { arc_light_ = on; }
+  bool arc_light() const noexcept { return arc_light_; }
   const CameraModel& camera() const { return cam_; }
   int width() const { return w_; }
   int height() const { return h_; }
@@ -201,6 +206,7 @@ class StripeRenderer {
   float cur_qmax_ = 0, cur_lut_scale_ = 0;
   float cur_fa_ = 1, cur_fb_ = 1;      // factors on 1 / 2 sigma^2 toward -v and +v (stripe_skew)
   int cur_lut_n_ = 0;
+  bool arc_light_ = true;
   std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
   std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in
   std::vector<std::int32_t> acc_;      // one row of the composition

@@ -33,10 +33,17 @@ enum class ImagingPreset {
 };
 const char* to_string(ImagingPreset p);
 
+/// When the arc's light (glare and spatter) is in the images: only while the simulated
+/// welder's arc burns (as on a real cell: before ignition the camera sees the laser alone), or
+/// in every frame (the arc's light without an arc, e.g. to test the eye while approaching).
+enum class ArcLight { with_arc, always };
+const char* to_string(ArcLight a);
+
 struct ImagingSpec {
   ImagingPreset realism = ImagingPreset::none;
   double spatter = 0;              // 0 none .. 1 heavy
   double arc_glare = 0;            // 0 .. 1
+  ArcLight arc_light = ArcLight::with_arc;  // when glare and spatter are seen
   double corrupt_frame_ratio = 0;  // probability that a frame is garbage
   double pixel_noise = 0;          // additive gray-level std
   double speckle = 0.1;            // multiplicative laser speckle along the stripe, 0 .. 1
@@ -62,9 +69,17 @@ struct ImagingSpec {
 /// The imaging keys' values of a preset (ImagingSpec{} for none).
 ImagingSpec imaging_preset(ImagingPreset p);
 
+/// How far before the point where the camera first sees the seam's start the torch is placed
+/// by default: room for the pipeline's latency (Pauta's half window, the path fit) at any
+/// frame rate the cell accepts, at the travel speed.
+inline constexpr double kStartMarginMm = 35.0;
+
 struct StartSpec {
   Vec3 start_offset_mm = Vec3::Zero();  // torch start error relative to the true seam start (base frame)
-  double start_s_mm = 0;                // arc length along the seam where the torch starts
+  /// Arc length along the seam where the torch starts; empty: before the seam's start by the
+  /// laser's look-ahead at the working pitch plus kStartMarginMm (SimCell::start_pose), so the
+  /// camera sees the start before the torch reaches it and the arc goes on there.
+  std::optional<double> start_s_mm;
 };
 
 struct Scenario {

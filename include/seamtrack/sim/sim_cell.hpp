@@ -14,12 +14,18 @@
 
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace seamtrack::sim {
 
 class SimCamera;
+
+/// Where the laser line lies ahead of the tool point along the tool's X axis at `standoff_mm`
+/// below it (the tool's Z): the plane of the cell's calibration cut with that line; empty when
+/// the plane is parallel to it.
+std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm = 0);
 
 class SimCell {
  public:
@@ -42,7 +48,9 @@ class SimCell {
   const FaultSchedule& faults() const { return faults_; }
   hal::Clock& clock() { return clock_; }
 
-  /// Where the torch starts: on the seam at robot.start_s_mm, displaced by start_offset_mm.
+  /// Where the torch starts: on the seam at robot.start_s_mm (by default before the seam's
+  /// start, kStartMarginMm behind the pose whose laser line cuts the start), displaced by
+  /// start_offset_mm.
   Transform start_pose() const;
   /// The torch on the true seam at arc length s (X along the seam, Z into the material).
   Transform tool_pose_on_seam(double s_mm) const { return workpiece_.tool_pose_on_seam(s_mm); }

@@ -53,7 +53,7 @@ int run(const Args& a) {
   sim::FrameTruth truth;
   for (int k = 0; k < a.frames; ++k) {
     const double t = k / fps;
-    const double s = in->scenario.robot.start_s_mm + speed * t;
+    const double s = in->scenario.robot.start_s_mm.value_or(0.0) + speed * t;
     Transform pose = cell->tool_pose_on_seam(s);
     pose.translation() += in->scenario.robot.start_offset_mm;
     cell->render_at(pose, static_cast<std::uint64_t>(k), s + c.tracking.look_ahead_mm, img, truth);

@@ -116,10 +116,11 @@ double wait_for_latch(const rt::Pipeline& p, double limit_s) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// The Fake's frames are a gray ramp, not a laser stripe: with the default
-// safety.max_invalid_frames (10) the supervisor trips Flag_cam invalid_frames within a few
-// frame periods, arc off and robot stop.
-TEST(AravisPipeline, FakeCameraFramesFlowThroughTheCaptureStageAndNoStripeIsInvalidFrames) {
+// The Fake's frames are a gray ramp, not a laser stripe. Before the seam's first point the
+// pipeline is looking for the seam (the torch starts before it): frames without the joint are
+// not the camera's failure; the approach's distance (approach_max_mm, 10 mm here) ends the
+// search: tracking_fault no_seam_found, arc off (it never went on) and robot stop.
+TEST(AravisPipeline, FakeCameraFramesFlowThroughTheCaptureStageAndNoStripeIsNoSeamFound) {
   const cfg::CellConfig cell = fake_pipeline_cell(10);
   hal::WallClock clock;
   hal::AravisCamera cam(cell, clock);
@@ -127,15 +128,18 @@ TEST(AravisPipeline, FakeCameraFramesFlowThroughTheCaptureStageAndNoStripeIsInva
   ASSERT_TRUE(cam.start());
   IdealRobot robot(clock);
   RecordingWelder welder;
-  rt::Pipeline pipeline(rt::PipelineConfig::from_cell(cell), clock, cam, robot, welder);
+  rt::PipelineConfig pc = rt::PipelineConfig::from_cell(cell);
+  pc.approach_max_mm = 10;  // 1.25 s of creeping at 8 mm/s
+  rt::Pipeline pipeline(pc, clock, cam, robot, welder);
   rt::FreeThreads binder;
   pipeline.start(binder);
-  const double after_ms = wait_for_latch(pipeline, 3.0);
+  const double after_ms = wait_for_latch(pipeline, 10.0);
   ASSERT_TRUE(pipeline.fault_latched()) << "no fault after " << after_ms << " ms";
   const rt::FaultInfo f = pipeline.fault_info();
   const rt::PipelineMetrics m = pipeline.metrics();
   pipeline.stop();
-  EXPECT_EQ(f.reason, rt::SafetyFault::invalid_frames) << f.detail();
+  EXPECT_EQ(f.reason, rt::SafetyFault::tracking_fault) << f.detail();
+  EXPECT_EQ(pipeline.fault(), rt::PipelineFault::no_seam_found);
   EXPECT_GE(m.frames, 11u);
   EXPECT_EQ(m.frames_valid, 0u);
   EXPECT_EQ(m.grab_errors, 0u);
