@@ -91,7 +91,7 @@ safety:
   # (realtime.policy warn), where a busy CPU can hold the capture thread back by 100 ms. A real
   # cell with SCHED_FIFO threads uses about 3 frame periods (config/example-aravis-tcp.yaml).
   camera_timeout_ms: 250
-  max_invalid_frames: 10
+  max_invalid_ms: 333
   max_deviation_mm: 5
   max_deviation_deg: 5
   robot_state_timeout_ms: 100

@@ -101,7 +101,7 @@ welder:
 
 safety:
   camera_timeout_ms: 60
-  max_invalid_frames: 10
+  max_invalid_ms: 333
   max_deviation_mm: 3
   max_deviation_deg: 5
   robot_state_timeout_ms: 12

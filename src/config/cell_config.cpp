@@ -753,7 +753,11 @@ class Loader {
 
   void read_safety(MapReader& r, SafetyConfig& c) {
     set(c.camera_timeout_s, r.number("camera_timeout_ms"));
-    set(c.max_invalid_frames, r.integer("max_invalid_frames"));
+    if (r.has("max_invalid_frames"))
+      r.error("max_invalid_frames",
+              "is now safety.max_invalid_ms, a time: the frames of that many ms at the camera's rate "
+              "(10 frames at 30 frames/s = 333 ms)");
+    set(c.max_invalid_s, r.number("max_invalid_ms"));
     set(c.max_deviation_mm, r.number("max_deviation_mm"));
     set(c.max_deviation_rad, r.number("max_deviation_deg"));
     set(c.robot_state_timeout_s, r.number("robot_state_timeout_ms"));

@@ -488,11 +488,13 @@ Schema build_schema() {
   t.map("safety", "Supervisor limits (MULTI §2.2 (3)): any trip stops the arc and the robot.")
       .def_note("defaults");
   t.number("safety.camera_timeout_ms", "ms", 5, 5000,
-           "Flag_cam when no frame arrives for this long (invalid frames: max_invalid_frames); longer than one frame period.")
+           "Flag_cam when no frame arrives for this long (invalid frames: max_invalid_ms); longer than one frame period.")
       .def("100");
-  t.integer("safety.max_invalid_frames", "", 1, 10000,
-            "Flag_cam after this many invalid frames in a row.")
-      .def("10");
+  t.number("safety.max_invalid_ms", "ms", 1, 60000,
+           "Flag_cam when the frames have been invalid (read, no joint found in them) for this long "
+           "in a row: the frames of this many ms at camera.frame_rate_hz, at least one (333 ms: 10 "
+           "frames at 30 frames/s, 100 at 300). Was max_invalid_frames, a count of frames.")
+      .def("333");
   t.number("safety.max_deviation_mm", "mm", 0.1, 100,
            "Flag_R when the measured TCP position is this far from the expected one.")
       .def("5");

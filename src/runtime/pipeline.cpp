@@ -315,8 +315,11 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   // distance bound, no_seam_found, ends a search that finds none); a frame without a robot
   // pose is not the camera's failure.
   if (!m.extracted &&
-      (m.unreadable || (have_valid_ && !(m.stripe_length_px < shortening_ratio_ * stripe_px_))))
+      (m.unreadable || (have_valid_ && !(m.stripe_length_px < shortening_ratio_ * stripe_px_)))) {
     ++invalid_all_;
+  } else if (!have_valid_) {
+    invalid_all_ = 0;  // a readable frame ends a run of unreadable ones (no seam seen yet)
+  }
   if (!have_valid_) return 0;
   // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
   // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)

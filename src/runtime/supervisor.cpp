@@ -59,7 +59,10 @@ SupervisorConfig SupervisorConfig::from_cell(const config::CellConfig& cell) {
   const config::SafetyConfig& s = cell.safety;
   if (cell.tracking.control_rate_hz > 0) c.period_s = 1.0 / cell.tracking.control_rate_hz;
   c.camera_timeout_s = s.camera_timeout_s;
-  c.max_invalid_frames = s.max_invalid_frames;
+  // The invalid frames' bound is a time in the config: its count of frames follows from the
+  // camera's rate (at least one).
+  const double fps = cell.camera.frame_rate_hz > 0 ? cell.camera.frame_rate_hz : 30;
+  c.max_invalid_frames = std::max(1, static_cast<int>(std::ceil(s.max_invalid_s * fps - 1e-9)));
   c.max_deviation_mm = s.max_deviation_mm;
   c.max_deviation_rad = s.max_deviation_rad;
   c.robot_state_timeout_s = s.robot_state_timeout_s;

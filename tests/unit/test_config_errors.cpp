@@ -245,6 +245,15 @@ TEST(ConfigErrors, CoefficientOfAnotherDistortionModel) {
                       "does not apply to distortion model 'division'");
 }
 
+// safety.max_invalid_frames (a count of frames) became safety.max_invalid_ms (issue 21): the old
+// key is refused with the new one's name and how to convert it.
+TEST(ConfigErrors, TheOldFrameCountOfInvalidFramesNamesItsReplacement) {
+  const auto errs = errors_of(kMinimalCell + std::string("safety:\n  max_invalid_frames: 10\n"));
+  ASSERT_FALSE(errs.empty());
+  EXPECT_THAT(errs[0], HasSubstr("safety.max_invalid_frames: is now safety.max_invalid_ms"));
+  EXPECT_THAT(errs[0], HasSubstr("10 frames at 30 frames/s = 333 ms"));
+}
+
 TEST(ConfigErrors, GrooveAngleForAJointWithoutOne) {
   expect_single_error(replaced(kMinimalCell, "type: v_groove", "type: lap\n  groove_angle_deg: 45"),
                       "t.yaml:14: joint.groove_angle_deg: ", "does not apply to joint type 'lap'");

@@ -124,7 +124,7 @@ TEST(ConfigLoad, MinimalFileGetsTheDocumentedDefaults) {
   EXPECT_DOUBLE_EQ(c.welder.sim->arc_off_delay_s, 0.010);
   // safety, realtime, logging, control
   EXPECT_DOUBLE_EQ(c.safety.camera_timeout_s, 0.1);
-  EXPECT_EQ(c.safety.max_invalid_frames, 10);
+  EXPECT_DOUBLE_EQ(c.safety.max_invalid_s, 0.333);
   EXPECT_EQ(c.realtime.policy, cfg::RealtimePolicy::warn);
   EXPECT_TRUE(c.realtime.lock_memory);
   EXPECT_EQ(c.realtime.supervisor.priority, 90);

@@ -181,6 +181,40 @@ INSTANTIATE_TEST_SUITE_P(PipelineJoints, PipelineJoint,
                                            JointCase{"butt", "butt-straight.yaml", 0}),
                          [](const auto& p) { return std::string(p.param.name); });
 
+// Every time constant in seconds or millimetres (issue 21): the same seams at the camera's
+// other rates finish within the same bounds. safety.max_invalid_frames was a count (10): at
+// 120 and 300 frames/s, 83 and 33 ms of invalid frames on v-groove-spatial.yaml faulted
+// invalid_frames 55 mm before the end (29.1 s); safety.max_invalid_ms (333) is the same
+// 10 frames at 30 frames/s. Release only (tools/test leaves these to the main build: 4 000 to
+// 15 000 frames each).
+struct RateCase {
+  const char* name;
+  const char* scenario;
+  double frame_rate_hz;
+};
+
+class PipelineFrameRate : public ::testing::TestWithParam<RateCase> {};
+
+TEST_P(PipelineFrameRate, FinishesWithinTheBounds) {
+  const RateCase& rc = GetParam();
+  config::CellConfig cell = test::sim_cell();
+  cell.camera.frame_rate_hz = rc.frame_rate_hz;
+  const SimReport r = run(cell, scenario(rc.scenario));
+  print(rc.name, r);
+  expect_within_limits(r);
+  expect_completed(r);
+  EXPECT_LE(r.tracking_error_mm.mean, 0.1);
+  EXPECT_LE(r.tracking_error_mm.max, 0.3);
+  EXPECT_GT(static_cast<double>(r.frames), 0.9 * rc.frame_rate_hz * r.sim_time_s) << "frames at the rate";
+}
+
+INSTANTIATE_TEST_SUITE_P(Rates, PipelineFrameRate,
+                         ::testing::Values(RateCase{"v_groove_120hz", "v-groove-spatial.yaml", 120},
+                                           RateCase{"v_groove_300hz", "v-groove-spatial.yaml", 300},
+                                           RateCase{"fillet_120hz", "fillet-planar-curve.yaml", 120},
+                                           RateCase{"lap_300hz", "lap-spatial-curve.yaml", 300}),
+                         [](const auto& p) { return std::string(p.param.name); });
+
 struct TorchCase {
   const char* name;
   double alpha_deg, beta_deg, pitch_mm;
@@ -277,6 +311,33 @@ std::vector<runtime::SeamMsg> straight_seam() {
     out.push_back(m);
   }
   return out;
+}
+
+// Before the seam's first point the torch is looking for the seam (it starts before it):
+// frames without a joint do not count toward safety.max_invalid_ms, unreadable ones do,
+// in a row. Scattered corrupt frames (2 % of a 300 Hz stream) used to add up without a valid
+// frame to reset them: FAULT invalid_frames after 3.6 s of approach.
+TEST(PipelinePlannerStage, BeforeTheSeamOnlyUnreadableFramesInARowCount) {
+  runtime::PipelineConfig cfg = runtime::PipelineConfig::from_cell(test::sim_cell());
+  runtime::PlannerStage planner(cfg);
+  runtime::SpscQueue<runtime::PathMsg> q(1024);
+  auto frame = [](int k, bool unreadable) {
+    runtime::SeamMsg m;
+    m.sequence = static_cast<std::uint64_t>(k);
+    m.t_s = k / 300.0;
+    m.has_pose = true;
+    m.unreadable = unreadable;
+    return m;
+  };
+  int k = 0;
+  for (; k < 3000; ++k) {
+    planner.process(frame(k, k % 50 == 0), q, 0);  // no stripe; every 50th frame garbage
+    ASSERT_LE(planner.invalid_in_a_row(), 1) << "frame " << k;
+  }
+  for (int n = 1; n <= 12; ++n, ++k) {
+    planner.process(frame(k, true), q, 0);
+    EXPECT_EQ(planner.invalid_in_a_row(), n) << "unreadable frames in a row count";
+  }
 }
 
 TEST(PipelinePlannerStage, TheWeldEndsOnItsEndPointNotAtThePlatesEnd) {

@@ -65,6 +65,18 @@ double run_healthy(SupervisorLogic& s, int n) {
   return t;
 }
 
+// safety.max_invalid_ms is a time; the supervisor's count of invalid frames follows from the
+// camera's rate (at least one frame).
+TEST(SupervisorLogic, TheInvalidFramesBoundIsATimeAtTheCamerasRate) {
+  config::CellConfig cell = test::sim_cell();
+  ASSERT_DOUBLE_EQ(cell.safety.max_invalid_s, 0.333);
+  for (const auto& [hz, frames] : {std::pair{30.0, 10}, std::pair{120.0, 40}, std::pair{300.0, 100},
+                                   std::pair{1000.0, 333}, std::pair{1.0, 1}}) {
+    cell.camera.frame_rate_hz = hz;
+    EXPECT_EQ(SupervisorConfig::from_cell(cell).max_invalid_frames, frames) << hz << " frames/s";
+  }
+}
+
 TEST(SupervisorLogic, AHealthyCellRaisesNothing) {
   SupervisorLogic s(logic_config());
   run_healthy(s, 500);

@@ -316,7 +316,8 @@ struct WelderConfig {
 
 struct SafetyConfig {
   double camera_timeout_s = 0;  // Flag_cam: no valid frame for this long
-  int max_invalid_frames = 0;   // Flag_cam: this many invalid frames in a row
+  double max_invalid_s = 0;     // Flag_cam: invalid frames in a row for this long (the
+                                // supervisor's frame count follows from the camera's rate)
   double max_deviation_mm = 0;  // Flag_R: measured vs expected position
   double max_deviation_rad = 0; // Flag_R: measured vs expected orientation
   double robot_state_timeout_s = 0;

@@ -116,7 +116,7 @@ struct PipelineConfig {
                                       // (the plates end: the stripe shortens and vanishes)
   double shortening_stripe_ratio = 0.8; // invalid frames with a stripe shorter than this share of
                                         // the usual may be the plates' end: the supervisor's
-                                        // safety.max_invalid_frames does not count them
+                                        // safety.max_invalid_ms does not count them
   double dry_fault_s = 0.5;           // at a standstill on a dry / stale path this long before the end: fault
   std::size_t latency_samples = 1 << 16;  // frame -> command samples kept (preallocated)
   SupervisorConfig supervisor;        // from the cell's safety section
@@ -178,7 +178,7 @@ struct SeamMsg {
   /// Not extracted, and lit where the last good stripe lay and this frame has none
   /// (ExtractionStage::lit_where_stripe_was): glare or a white-out hides the line, so a short
   /// stripe here is not the plates' end. Such frames still do not count toward
-  /// safety.max_invalid_frames (a short stripe never does); the path going stale stops them.
+  /// safety.max_invalid_ms (a short stripe never does); the path going stale stops them.
   bool blinded = false;
   std::int64_t proc_ns = 0;    // CPU-side processing time of this frame so far (steady_clock)
 };
@@ -290,7 +290,7 @@ class PlannerStage {
   int finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept;
   bool ended() const noexcept { return ended_; }
   /// Invalid frames in a row whose stripe was not shortening toward the seam's end (what the
-  /// supervisor's safety.max_invalid_frames is about).
+  /// supervisor's safety.max_invalid_ms is about).
   int invalid_in_a_row() const noexcept { return invalid_all_; }
   const PautaStats& pauta_stats() const noexcept { return pauta_.stats(); }
   const PathBuilderStats& path_stats() const noexcept { return builder_.stats(); }

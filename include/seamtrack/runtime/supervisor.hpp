@@ -9,7 +9,7 @@
 //   camera_timeout        no frame for safety.camera_timeout_ms
 //   camera_error          the camera reported errors on kCameraErrorsInARow grabs in a row
 //   camera_disconnected   the camera is gone
-//   invalid_frames        more than safety.max_invalid_frames invalid extractions in a row
+//   invalid_frames        more than safety.max_invalid_ms of invalid extractions in a row (as frames)
 //                         (frames whose stripe shortens toward the plates' end are the
 //                         seam's end, judged by the planner, and not counted)
 //   buffer_empty          the look-ahead buffer is empty while the arc is on

@@ -103,7 +103,7 @@ cfg::CellConfig fake_pipeline_cell(int max_invalid_frames) {
                "  roi: {x_px: 0, y_px: 0, width_px: 512, height_px: 256}\n"
                "  frame_rate_hz: 50\n  exposure_us: 2000\n  frame_timeout_ms: 100\n  buffer_count: 4\n"
                "  aravis:\n    device_id: Fake_1\n    interfaces: fake\n") +
-          "safety:\n  max_invalid_frames: " + std::to_string(max_invalid_frames) + "\n",
+          "safety:\n  max_invalid_ms: " + std::to_string(std::min(max_invalid_frames * 20, 60000)) + "\n",  // 50 frames/s
       "fake-pipeline.yaml");
   EXPECT_TRUE(r.ok()) << (r.errors.empty() ? "" : r.errors.front().to_string());
   return r.config.value_or(cfg::CellConfig{});
