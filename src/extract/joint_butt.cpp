@@ -308,8 +308,11 @@ bool FeatureExtractor::butt_image(int n, JointFeatures& out) {
     }
     for (int side = 0; consistent && side < 2; ++side) {
       if (r == 0) seen[side] = got[side];
-      if (got[side] != seen[side]) consistent = false;
-      if (got[side] && r > 0 && std::abs(cu[side] - wu[side][wn[side] - 1]) > kWallStepPx) consistent = false;
+      if (got[side] != seen[side]) {
+        consistent = false;  // a wall that comes or goes (and none to compare with: wn may be 0)
+      } else if (got[side] && r > 0 && std::abs(cu[side] - wu[side][wn[side] - 1]) > kWallStepPx) {
+        consistent = false;
+      }
     }
     if (!consistent) {
       if (r >= kMinWallRows) break;
