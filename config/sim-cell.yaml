@@ -16,6 +16,10 @@ camera:
   height_px: 1024
   exposure_us: 500
   gain_db: 0
+  auto_exposure:            # shorter exposures while the arc's glare saturates beside the stripe
+    enabled: true
+    min_exposure_us: 20
+    target_gray: 128
   frame_rate_hz: 30
   frame_timeout_ms: 200
   trigger: free_run

@@ -1,7 +1,7 @@
 # V-groove along a spatial curve under heavy spatter, strong arc glare, groove reflections,
 # holes and jumps in the stripe and 3 % corrupt frames: the extraction's worst day.
 seed: 17
-duration_s: 45
+duration_s: 60
 workpiece:
   joint: v_groove
   groove_angle_deg: 60

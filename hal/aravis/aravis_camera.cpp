@@ -5,6 +5,7 @@
 
 #include <arv.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -251,6 +252,8 @@ StartupStatus AravisCamera::open(const CameraSettings& s) {
     }
     arv_camera_set_exposure_time(cam, us, &e);
     if (e) return fail("cannot set the exposure time: " + take(e));
+    exposure_lo_us_ = lo;
+    exposure_hi_us_ = hi;
   }
 
   // Gain (GenICam Gain; in dB on most cameras: check the camera's documentation).
@@ -378,6 +381,26 @@ void AravisCamera::resume_stream_for_test() noexcept {
 
 void AravisCamera::emit_control_lost_for_test() noexcept {
   if (camera_) g_signal_emit_by_name(arv_camera_get_device(cam_of(camera_)), "control-lost");
+}
+
+bool AravisCamera::set_exposure(double exposure_s) noexcept {
+  if (camera_ == nullptr) {
+    error_.set("aravis: set_exposure before open()");
+    return false;
+  }
+  if (!(exposure_s > 0) || !std::isfinite(exposure_s)) {
+    error_.set("aravis: the exposure must be a positive number of seconds");
+    return false;
+  }
+  const double us = std::clamp(exposure_s * 1e6, exposure_lo_us_, exposure_hi_us_);
+  GError* e = nullptr;
+  arv_camera_set_exposure_time(static_cast<ArvCamera*>(camera_), us, &e);
+  if (e != nullptr) {
+    error_.set("aravis: cannot set the exposure to %g us: %s", us, e->message);
+    g_error_free(e);
+    return false;
+  }
+  return true;
 }
 
 CameraStatus AravisCamera::grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept {

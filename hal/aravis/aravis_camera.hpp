@@ -51,6 +51,11 @@ class AravisCamera final : public Camera {
   int height() const noexcept override { return height_; }
   CameraStatus grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept override;
   const char* last_error() const noexcept override { return error_.c_str(); }
+  bool has_exposure_control() const noexcept override { return camera_ != nullptr; }
+  /// ExposureTime (arv_camera_set_exposure_time), clamped to the range the camera reported at
+  /// open(): a register write over the control channel, one round trip (about 1 ms on GigE),
+  /// between two grabs. It allocates only on failure (the GError).
+  bool set_exposure(double exposure_s) noexcept override;
 
   // For tests and diagnostics (the Fake camera tests): the ArvCamera*, ArvDevice* and
   // ArvStream* (nullptr before open() / start()), as void* to keep glib out of this header.
@@ -84,6 +89,7 @@ class AravisCamera final : public Camera {
   std::size_t payload_ = 0;
   RawFormat raw_ = RawFormat::mono8;
   int width_ = 0, height_ = 0;
+  double exposure_lo_us_ = 0, exposure_hi_us_ = 0;  // the camera's ExposureTime range
   bool streaming_ = false;
   std::atomic<bool> control_lost_{false};
   FrameIdUnwrapper ids_;

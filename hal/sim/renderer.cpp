@@ -678,8 +678,15 @@ void StripeRenderer::draw_spatter(const Vec2& gc, FrameTruth& truth) {
 // ---------------------------------------------------------------------------------------
 // Composition: background + noise + glare + signal, clipped to 8 bits; clears sig_.
 
+void StripeRenderer::set_light_gain(double gain) noexcept {
+  gain_ = std::isfinite(gain) ? std::clamp(gain, 1.0 / 64.0, 16.0) : 1.0;
+  gain_q10_ = static_cast<std::int32_t>(std::lround(gain_ * 1024.0));
+}
+
 void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool glare) {
-  const auto bg = static_cast<std::int32_t>(std::lround(p_.background_gray * kScaleD));
+  const bool unit = gain_q10_ == 1024;
+  const float gf = static_cast<float>(gain_);
+  const auto bg = static_cast<std::int32_t>(std::lround(p_.background_gray * gain_ * kScaleD));
   const auto bg8 = static_cast<std::uint8_t>(std::clamp((bg + 16) >> 5, 0, 255));
   const bool noise = p_.pixel_noise > 0;
   const bool grain = p_.speckle > 0 || p_.speckle_grain > 0;
@@ -739,8 +746,10 @@ void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool g
     const std::size_t a = span ? static_cast<std::size_t>(lo) : wz;
     const std::size_t b = span ? static_cast<std::size_t>(hi) + 1 : wz;
     if (glare) {
-      glared(nz, o, 0, a, glare_row_a_[yz], glare_row_b_[yz]);
-      glared(nz, o, b, wz, glare_row_a_[yz], glare_row_b_[yz]);
+      const float ga = unit ? glare_row_a_[yz] : glare_row_a_[yz] * gf;
+      const float gb = unit ? glare_row_b_[yz] : glare_row_b_[yz] * gf;
+      glared(nz, o, 0, a, ga, gb);
+      glared(nz, o, b, wz, ga, gb);
     } else {
       plain(nz, o, 0, a);
       plain(nz, o, b, wz);
@@ -752,7 +761,8 @@ void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool g
       std::fill(acc + a, acc + b, bg);
     }
     if (glare) {
-      const float ra = glare_row_a_[yz], rb = glare_row_b_[yz];
+      const float ra = unit ? glare_row_a_[yz] : glare_row_a_[yz] * gf;
+      const float rb = unit ? glare_row_b_[yz] : glare_row_b_[yz] * gf;
       const float* ca = glare_col_a_.data();
       const float* cb = glare_col_b_.data();
       for (std::size_t x = a; x < b; ++x) acc[x] += static_cast<std::int32_t>(ra * ca[x] + rb * cb[x]);
@@ -762,11 +772,20 @@ void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool g
       const auto l = static_cast<std::size_t>(lo), hh = static_cast<std::size_t>(hi) + 1;
       if (grain) {
         const std::int16_t* gr = grain_.data() + row_offset(p_.seed, frame_index, kStreamGrainRows, y);
-        for (std::size_t x = l; x < hh; ++x) {
-          acc[x] += (static_cast<std::int32_t>(sg[x]) * (1024 + gr[x])) >> 10;
+        if (unit) {
+          for (std::size_t x = l; x < hh; ++x) {
+            acc[x] += (static_cast<std::int32_t>(sg[x]) * (1024 + gr[x])) >> 10;
+          }
+        } else {
+          for (std::size_t x = l; x < hh; ++x) {
+            const std::int32_t lit = (static_cast<std::int32_t>(sg[x]) * (1024 + gr[x])) >> 10;
+            acc[x] += static_cast<std::int32_t>((static_cast<std::int64_t>(lit) * gain_q10_) >> 10);
+          }
         }
-      } else {
+      } else if (unit) {
         for (std::size_t x = l; x < hh; ++x) acc[x] += sg[x];
+      } else {
+        for (std::size_t x = l; x < hh; ++x) acc[x] += (static_cast<std::int32_t>(sg[x]) * gain_q10_) >> 10;
       }
       std::memset(sg + l, 0, (hh - l) * sizeof(std::uint16_t));
       row_lo_[yz] = w_;

@@ -77,6 +77,17 @@ class SimCamera final : public hal::Camera {
   int width() const noexcept override { return settings_.roi_width_px; }
   int height() const noexcept override { return settings_.roi_height_px; }
   const char* last_error() const noexcept override { return error_; }
+  bool has_exposure_control() const noexcept override { return true; }
+  /// The scenario's gray levels are for the exposure the camera was opened with
+  /// (camera.exposure_us): the renderer's light scales with the ratio.
+  bool set_exposure(double exposure_s) noexcept override {
+    if (!(exposure_s > 0) || !std::isfinite(exposure_s)) {
+      error_ = "sim camera: exposure must be a positive number of seconds";
+      return false;
+    }
+    gain_ = settings_.exposure_s > 0 ? exposure_s / settings_.exposure_s : 1.0;
+    return true;
+  }
 
   hal::CameraStatus grab(double deadline_s, hal::Image8& dst, hal::FrameMeta& meta) noexcept override {
     hal::Clock& clock = cell_.clock_;
@@ -106,6 +117,7 @@ class SimCamera final : public hal::Camera {
     // says so).
     cell_.renderer_.set_arc_light(cell_.scenario_.imaging.arc_light == ArcLight::always ||
                                   cell_.welder_->state(t_k).arc == hal::ArcState::on);
+    cell_.renderer_.set_light_gain(gain_);
     hal::Image8& target = full_roi_ ? dst : full_;
     cell_.render_at(pose, next_index_, s_hint_, target, truth_);
     if (truth_.stripe_status == StripeStatus::ok) s_hint_ = truth_.s_mm;
@@ -143,6 +155,7 @@ class SimCamera final : public hal::Camera {
   double t0_ = 0;
   std::uint64_t next_index_ = 0;
   double s_hint_ = 0;
+  double gain_ = 1.0;  // exposure / settings_.exposure_s
   hal::Image8 full_;
   FrameTruth truth_{};
   const char* error_ = "";

@@ -250,7 +250,8 @@ StartupStatus V4l2Camera::open(const CameraSettings& s) {
   ctl.id = V4L2_CID_EXPOSURE_ABSOLUTE;
   ctl.value = static_cast<std::int32_t>(std::lround(s.exposure_s * 1e4));
   if (ctl.value < 1) ctl.value = 1;
-  if (xioctl(fd_, VIDIOC_S_CTRL, &ctl) != 0 && has_auto) {
+  exposure_control_ = xioctl(fd_, VIDIOC_S_CTRL, &ctl) == 0;
+  if (!exposure_control_ && has_auto) {
     const int e = errno;
     return fail(dev + ": cannot set the exposure (V4L2_CID_EXPOSURE_ABSOLUTE: " + errno_text(e) + ")");
   }
@@ -328,6 +329,26 @@ void V4l2Camera::stop() noexcept {
     none.memory = V4L2_MEMORY_MMAP;
     xioctl(fd_, VIDIOC_REQBUFS, &none);
   }
+}
+
+bool V4l2Camera::set_exposure(double exposure_s) noexcept {
+  if (fd_ < 0 || !exposure_control_) {
+    error_.set("v4l2: %s", fd_ < 0 ? "set_exposure before open()" : "the device has no V4L2_CID_EXPOSURE_ABSOLUTE");
+    return false;
+  }
+  if (!(exposure_s > 0) || !std::isfinite(exposure_s)) {
+    error_.set("v4l2: the exposure must be a positive number of seconds");
+    return false;
+  }
+  v4l2_control ctl{};
+  ctl.id = V4L2_CID_EXPOSURE_ABSOLUTE;
+  ctl.value = static_cast<std::int32_t>(std::max(1L, std::lround(std::min(exposure_s, 1e4) * 1e4)));
+  if (xioctl(fd_, VIDIOC_S_CTRL, &ctl) != 0) {
+    const int e = errno;
+    error_.set("v4l2: cannot set the exposure to %d x 100 us (V4L2_CID_EXPOSURE_ABSOLUTE: errno %d)", ctl.value, e);
+    return false;
+  }
+  return true;
 }
 
 CameraStatus V4l2Camera::grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept {

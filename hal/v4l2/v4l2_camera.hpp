@@ -66,6 +66,11 @@ class V4l2Camera final : public Camera {
   int height() const noexcept override { return height_; }
   CameraStatus grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept override;
   const char* last_error() const noexcept override { return error_.c_str(); }
+  /// The device took V4L2_CID_EXPOSURE_ABSOLUTE at open().
+  bool has_exposure_control() const noexcept override { return exposure_control_; }
+  /// V4L2_CID_EXPOSURE_ABSOLUTE (VIDIOC_S_CTRL), in the control's unit of 100 us (at least 1):
+  /// one ioctl between two grabs, no allocation.
+  bool set_exposure(double exposure_s) noexcept override;
 
  private:
   struct Mapped {
@@ -87,6 +92,7 @@ class V4l2Camera final : public Camera {
   int width_ = 0, height_ = 0;
   std::vector<Mapped> buffers_;
   bool streaming_ = false;
+  bool exposure_control_ = false;
   SequenceUnwrapper seq_;
   ErrorText error_;  // written and read by the capture thread
 };

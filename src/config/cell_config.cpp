@@ -323,8 +323,20 @@ class Loader {
       rr->finish();
     }
 
-    set(c.exposure_s, r.number("exposure_us"));
+    const auto exposure = r.number("exposure_us");
+    set(c.exposure_s, exposure);
     set(c.gain_db, r.number("gain_db"));
+    if (auto ar = r.mapping("auto_exposure"); ar && ar->present()) {
+      set(c.auto_exposure.enabled, ar->boolean("enabled"));
+      const auto lo = ar->number("min_exposure_us");
+      set(c.auto_exposure.min_exposure_s, lo);
+      set(c.auto_exposure.target_gray, ar->number("target_gray"));
+      const double hi = exposure ? *exposure : c.exposure_s;
+      if (lo && *lo > hi)
+        ar->error("min_exposure_us", format_short(*lo * 1e6) + " us is longer than camera.exposure_us = " +
+                                         format_short(hi * 1e6) + " us (expected at most that)");
+      ar->finish();
+    }
     const auto rate = r.number("frame_rate_hz");
     set(c.frame_rate_hz, rate);
     const auto timeout = r.number("frame_timeout_ms");

@@ -40,6 +40,19 @@ Schema build_schema() {
       .required();
   t.number("camera.exposure_us", "us", 1, 1000000, "Exposure time.").def("500");
   t.number("camera.gain_db", "dB", 0, 48, "Analogue gain.").def("0");
+  t.map("camera.auto_exposure",
+        "Auto-exposure under the arc's light: shortens the exposure while glare saturates the "
+        "plates beside the laser line and lengthens it again, up to camera.exposure_us, when the "
+        "glare fades (docs/hardware.md, \"Auto-exposure\").")
+      .def_note("off");
+  t.boolean("camera.auto_exposure.enabled", "Whether the exposure follows the light beside the stripe.")
+      .def("false");
+  t.number("camera.auto_exposure.min_exposure_us", "us", 1, 1000000,
+           "The shortest exposure it sets; at most camera.exposure_us.")
+      .def("20");
+  t.number("camera.auto_exposure.target_gray", "", 16, 224,
+           "The gray level it keeps the plates beside the stripe at or below (8-bit).")
+      .def("128");
   t.number("camera.frame_rate_hz", "Hz", 1, 1000,
            "Frame rate (free_run) or the expected trigger rate (hardware).")
       .def("30");

@@ -117,7 +117,12 @@ static double max_path_age_s(const PipelineConfig& c) {
 ExtractionStage::ExtractionStage(const PipelineConfig& cfg, int width, int height)
     : sensor_(roi_sensor(cfg.cell)),
       extractor_(cfg.joint, width, height, cfg.extractor, sensor_),
-      max_extrapolation_s_(cfg.pose_extrapolation_s) {}
+      max_extrapolation_s_(cfg.pose_extrapolation_s),
+      auto_exposure_(cfg.cell.camera.auto_exposure.enabled),
+      // Beside the stripe: clear of its core and of a halo 3x as wide.
+      beside_px_(std::max(8, static_cast<int>(std::lround(2.0f * cfg.extractor.line.expected_fwhm_px)) + 4)),
+      exposure_(extract::ExposureParams{cfg.cell.camera.exposure_s, cfg.cell.camera.auto_exposure.min_exposure_s,
+                                        cfg.cell.camera.auto_exposure.target_gray}) {}
 
 bool ExtractionStage::lit_where_stripe_was(const GrayView& view, const extract::CenterLine* line) const noexcept {
   if (stripe_sample_count_ == 0 || view.data == nullptr) return false;
@@ -154,6 +159,12 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
   }
   if (!r.valid) {
     m.blinded = lit_where_stripe_was(view, r.line);
+    if (have_seam_px_ && r.line != nullptr && r.line->width > 0) {
+      const extract::CenterLine& l = *r.line;
+      const int u0 = static_cast<int>(std::lround(last_seam_px_.x()));
+      for (int u = std::max(0, u0 - kSeamCols); u <= std::min(l.width - 1, u0 + kSeamCols) && !m.stripe_at_seam; ++u)
+        m.stripe_at_seam = l.ok(u) && std::abs(static_cast<double>(l.v[static_cast<std::size_t>(u)]) - last_seam_px_.y()) <= kSeamRows;
+    }
   } else if (r.line != nullptr && r.line->valid_count > 0) {
     // Remember where this stripe lies: kBlindSamples of its columns, evenly spread.
     const extract::CenterLine& l = *r.line;
@@ -165,6 +176,20 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
       stripe_samples_[static_cast<std::size_t>(n++)] = {u, static_cast<int>(std::lround(l.v[static_cast<std::size_t>(u)]))};
     }
     stripe_sample_count_ = n;
+  }
+  if (r.valid && r.seam_px.allFinite()) {
+    // Where the stripe lies at the joint: a groove's bottom (its seam point Te_c is on the
+    // line between the top edges, where no stripe is), the seam point otherwise.
+    const Vec2* bottom = extractor_.joint() == extract::Joint::v_groove ? r.features.points.find("Te_b") : nullptr;
+    last_seam_px_ = bottom != nullptr && bottom->allFinite() ? *bottom : r.seam_px;
+    have_seam_px_ = true;
+  }
+  // Where this frame's stripe is, or the last good one was; a garbage frame says nothing.
+  if (auto_exposure_) {
+    const int level = m.unreadable ? -1
+                                   : extract::ExposureControl::level_beside(view, stripe_samples_.data(),
+                                                                            stripe_sample_count_, beside_px_);
+    (void)exposure_.update(level);
   }
   const std::optional<Transform> pose = poses.pose_at(frame.t_s, max_extrapolation_s_);
   if (pose) {
@@ -236,7 +261,9 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
       end_invalid_frames_(cfg.end_invalid_frames),
       end_gap_mm_(cfg.end_gap_mm),
       end_stripe_ratio_(cfg.end_stripe_ratio),
-      shortening_ratio_(cfg.shortening_stripe_ratio) {
+      shortening_ratio_(cfg.shortening_stripe_ratio),
+      end_extend_max_mm_(std::max(0.0, cfg.end_extend_max_mm)),
+      downsample_mm_(cfg.path.downsample_mm) {
   if (cfg.weld_end && !search_ && cfg.move_waypoints.empty()) {
     const PipelineConfig::WeldEnd& e = *cfg.weld_end;
     if (!e.at_mm.allFinite() || !e.direction.allFinite() || !(e.direction.norm() > 1e-9))
@@ -248,9 +275,16 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
 int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
   int n = 0;
   SeamPoint f;
-  while (pauta_.pop(f)) builder_.push(f);
+  while (pauta_.pop(f)) {
+    builder_.push(f);
+    kept_[static_cast<std::size_t>(kept_head_)] = f;
+    kept_head_ = (kept_head_ + 1) % kKept;
+    kept_n_ = std::min(kept_n_ + 1, kKept);
+  }
   PathPoint p;
   while (builder_.pop(p)) {
+    last_emitted_ = p;
+    have_emitted_ = true;
     PathMsg msg;
     msg.kind = PathMsg::kPoint;
     msg.point = p;
@@ -304,6 +338,9 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     have_valid_ = true;
     invalid_run_ = 0;
     last_valid_camera_ = m.camera_mm;
+    last_long_camera_ = m.camera_mm;  // the stripe crosses the seam here, by definition
+    have_long_ = true;
+    have_first_short_ = false;
     pauta_.push(m.point);
     return drain(out, proc_ns + (steady_ns() - t0));
   }
@@ -324,15 +361,53 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
   // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)
   // is not the end: the path then goes stale and the motion stage stops (seam_lost).
+  // Where the laser line left the plates at the seam: the last frame whose stripe still
+  // crossed the seam's pixel, and the first after it that did not.
+  if (m.has_pose && !m.unreadable && !m.blinded) {
+    if (m.stripe_at_seam) {
+      last_long_camera_ = m.camera_mm;
+      have_first_short_ = false;
+    } else if (!have_first_short_) {
+      first_short_camera_ = m.camera_mm;
+      first_short_t_s_ = m.t_s;
+      have_first_short_ = true;
+    }
+  }
   if (!short_stripe) {
     invalid_run_ = 0;
     return 0;
   }
   ++invalid_run_;
   if (invalid_run_ >= end_invalid_frames_ && m.has_pose && (m.camera_mm - last_valid_camera_).norm() >= end_gap_mm_) {
+    end_at_plates_ = true;
     return finish(out, proc_ns + (steady_ns() - t0));
   }
   return 0;
+}
+
+bool PlannerStage::measured_end(SeamPoint& x) const noexcept {
+  if (kept_n_ < 2 || !have_long_ || !have_first_short_ || !(end_extend_max_mm_ > 0)) return false;
+  auto at = [&](int back) -> const SeamPoint& {  // back = 0: the newest
+    return kept_[static_cast<std::size_t>((kept_head_ - 1 - back + 2 * kKept) % kKept)];
+  };
+  const SeamPoint& newest = at(0);
+  if (!newest.has_camera) return false;
+  // The tangent over the last 3 mm or more of kept points (all of them if they span less).
+  int k = 1;
+  while (k + 1 < kept_n_ && (newest.p_mm - at(k).p_mm).norm() < 3.0) ++k;
+  const Vec3 chord = newest.p_mm - at(k).p_mm;
+  if (!(chord.norm() > 0.5) || !chord.allFinite()) return false;
+  const Vec3 t = chord.normalized();
+  // The laser line moves with the camera: where the stripe vanished, along the seam, is as
+  // far past the newest point as the camera was past that point's camera position.
+  const Vec3 end_cam = 0.5 * (last_long_camera_ + first_short_camera_);
+  const double d = std::min((end_cam - newest.camera_mm).dot(t), end_extend_max_mm_);
+  if (!(d > 0.1)) return false;
+  x = newest;
+  x.p_mm = newest.p_mm + d * t;
+  x.camera_mm = newest.camera_mm + d * t;
+  x.t_s = std::max(newest.t_s, first_short_t_s_);
+  return x.p_mm.allFinite() && std::isfinite(x.t_s);
 }
 
 int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
@@ -343,6 +418,30 @@ int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept
   int n = drain(out, proc_ns);
   builder_.flush();
   n += drain(out, proc_ns + (steady_ns() - t0));
+  // The plates' end: on from the path's last point to the measured end, with its posture
+  // (over at most end_extend_max_mm), in steps of the down-sampling distance.
+  SeamPoint end_point;
+  if (end_at_plates_ && have_emitted_ && measured_end(end_point)) {
+    const Vec3 delta = end_point.p_mm - last_emitted_.path.translation();
+    const double len = delta.norm();
+    const Vec3 x_axis = last_emitted_.path.rotation().col(0);
+    if (len > 0.1 && delta.dot(x_axis) > 0.5 * len) {
+      const int steps = std::max(1, static_cast<int>(std::ceil(len / std::max(0.1, downsample_mm_))));
+      const PathPoint from = last_emitted_;
+      for (int i = 1; i <= steps; ++i) {
+        const double u = static_cast<double>(i) / steps;
+        PathMsg msg;
+        msg.kind = PathMsg::kPoint;
+        msg.point = from;
+        msg.point.s_mm = from.s_mm + u * len;
+        msg.point.t_s = from.t_s + u * (end_point.t_s - from.t_s);
+        msg.point.path.translation() = from.path.translation() + u * delta;
+        msg.point.target.translation() = from.target.translation() + u * delta;
+        msg.proc_ns = proc_ns + (steady_ns() - t0);
+        if (out.try_push(msg)) ++n;
+      }
+    }
+  }
   PathMsg end;
   end.kind = PathMsg::kEnd;
   end.proc_ns = proc_ns + (steady_ns() - t0);
@@ -679,6 +778,12 @@ Pipeline::Pipeline(const PipelineConfig& cfg, hal::Clock& clock, hal::Camera& ca
       motion_(cfg),
       logic_(cfg.supervisor) {
   if (camera.width() <= 0 || camera.height() <= 0) throw std::invalid_argument("pipeline: the camera is not open");
+  if (cfg.cell.camera.auto_exposure.enabled && !camera.has_exposure_control())
+    throw std::invalid_argument("camera.auto_exposure.enabled: this camera backend (camera.backend " +
+                                std::string(config::to_string(cfg.cell.camera.backend)) +
+                                ") cannot change its exposure while streaming");
+  exposure_want_s_.store(cfg.cell.camera.exposure_s, std::memory_order_relaxed);
+  exposure_min_s_.store(cfg.cell.camera.exposure_s, std::memory_order_relaxed);
   latency_ns_.reserve(cfg.latency_samples);
   for (auto& b : beats_) b.store(-1, std::memory_order_relaxed);
 }
@@ -842,12 +947,28 @@ void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
   FramePool::Handle h = 0;
   bool held = false;
   int errors_in_a_row = 0;
+  const bool auto_exposure = cfg_.cell.camera.auto_exposure.enabled;
+  double exposure_set_s = cfg_.cell.camera.exposure_s;  // what the camera was opened with
   while (!stop_.load(std::memory_order_acquire)) {
     beat(WatchedThread::capture);
     maybe_stall(static_cast<int>(WatchedThread::capture));
     if (!held) held = pool_.acquire(h);
     hal::Image8& dst = held ? pool_.frame(h).image : spare_;
     hal::FrameMeta meta;
+    if (auto_exposure) {
+      const double want = exposure_want_s_.load(std::memory_order_acquire);
+      if (want != exposure_set_s) {  // a new request (retried on the next loop when refused)
+        if (camera_.set_exposure(want)) {
+          exposure_set_s = want;
+          exposure_changes_.fetch_add(1, std::memory_order_relaxed);
+          if (want < exposure_min_s_.load(std::memory_order_relaxed))
+            exposure_min_s_.store(want, std::memory_order_relaxed);
+        } else {
+          exposure_errors_.fetch_add(1, std::memory_order_relaxed);
+          exposure_set_s = want;  // not retried until the next request: never once per frame
+        }
+      }
+    }
     const double now = clock_.now_s();
     const hal::CameraStatus st = camera_.grab(now + cfg_.frame_timeout_s, dst, meta);
     if (st == hal::CameraStatus::ok) {
@@ -891,6 +1012,7 @@ void Pipeline::extraction_main(std::unique_ptr<ThreadBinding> b) {
     while (pool_.next_ready(h)) {
       const SeamMsg m = extraction_.process(pool_.frame(h), poses_);
       pool_.release(h);
+      if (extraction_.auto_exposure()) exposure_want_s_.store(extraction_.exposure_s(), std::memory_order_release);
       if (m.valid) {
         frames_valid_.store(++valid, std::memory_order_relaxed);
         for (int i = 0; i < 3; ++i) seam_xyz_[i].store(m.point.p_mm[i], std::memory_order_relaxed);
@@ -1137,6 +1259,9 @@ PipelineMetrics Pipeline::metrics() const {
   m.control_overruns = overruns_.load(std::memory_order_relaxed);
   m.control_skipped = skipped_.load(std::memory_order_relaxed);
   m.control_max_late_s = max_late_s_.load(std::memory_order_relaxed);
+  m.exposure_changes = exposure_changes_.load(std::memory_order_relaxed);
+  m.exposure_errors = exposure_errors_.load(std::memory_order_relaxed);
+  m.exposure_min_s = exposure_min_s_.load(std::memory_order_relaxed);
   return m;
 }
 

@@ -31,6 +31,9 @@ for i, x in enumerate(w):
     assert x["tracking_error_mm"]["max"] < 0.5, x
     assert x["arc_burn_s"] > 5, x
     assert x["arc_on_at_end"] is False, x
+    g = x["weld"]   # where the arc burned along the true seam (issue 21)
+    assert set(g) == {"start_gap_mm", "end_gap_mm", "welded_mm"}, g
+    assert g["welded_mm"] > 0 and abs(g["start_gap_mm"]) <= 1.0, g
     assert x["arc_off_for_transit"] is (True if i < 2 else None), x
     if i < 2:   # the transit flown by the velocity law, above the whole workpiece
         t = x["transit"]
@@ -40,9 +43,11 @@ for i, x in enumerate(w):
         assert x["transit"] is None, x
 assert w[0]["posture_change_at_mm"] is not None and abs(w[0]["posture_change_at_mm"] - 250) < 5, w[0]
 assert w[1]["posture_change_at_mm"] is None, w[1]
-print("sim --job: localised %.2f mm / %.3f deg off in %.1f s; starts within %s mm; tracking max %s mm" % (
+print("sim --job: localised %.2f mm / %.3f deg off in %.1f s; starts within %s mm; tracking max %s mm; "
+      "weld gaps start %s end %s mm" % (
     loc["pose_error_mm"], loc["pose_error_deg"], loc["seconds"],
-    max(x["start_error_mm"] for x in w), max(x["tracking_error_mm"]["max"] for x in w)))
+    max(x["start_error_mm"] for x in w), max(x["tracking_error_mm"]["max"] for x in w),
+    [x["weld"]["start_gap_mm"] for x in w], [x["weld"]["end_gap_mm"] for x in w]))
 PY
 
 # Bad input: a job that does not exist, a scenario and a job at once, neither.

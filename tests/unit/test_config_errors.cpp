@@ -294,3 +294,11 @@ TEST(ConfigErrors, ToStringFormat) {
 }
 
 }  // namespace
+
+TEST(ConfigErrors, AutoExposureShortestLongerThanTheExposure) {
+  const auto errs = errors_of(replaced(kMinimalCell, "  height_px: 1024\n",
+                                       "  height_px: 1024\n  exposure_us: 300\n"
+                                       "  auto_exposure: {enabled: true, min_exposure_us: 400}\n"));
+  ASSERT_EQ(errs.size(), 1u) << joined(errs);
+  EXPECT_THAT(errs[0], HasSubstr("camera.auto_exposure.min_exposure_us: 400 us is longer than camera.exposure_us = 300 us"));
+}

@@ -425,3 +425,16 @@ TEST(ConfigLoad, CellSchemaIsSoundAndIsTheDocumentedTable) {
 }
 
 }  // namespace
+
+TEST(ConfigLoad, AutoExposureIsOffUnlessTheConfigSaysOtherwise) {
+  const CellConfig off = load_ok(kMinimalCell);
+  EXPECT_FALSE(off.camera.auto_exposure.enabled);
+  EXPECT_DOUBLE_EQ(off.camera.auto_exposure.min_exposure_s, 20e-6);
+  EXPECT_DOUBLE_EQ(off.camera.auto_exposure.target_gray, 128);
+  const CellConfig on = load_ok(replaced(kMinimalCell, "  height_px: 1024\n",
+                                         "  height_px: 1024\n  exposure_us: 400\n"
+                                         "  auto_exposure: {enabled: true, min_exposure_us: 50, target_gray: 100}\n"));
+  EXPECT_TRUE(on.camera.auto_exposure.enabled);
+  EXPECT_DOUBLE_EQ(on.camera.auto_exposure.min_exposure_s, 50e-6);
+  EXPECT_DOUBLE_EQ(on.camera.auto_exposure.target_gray, 100);
+}

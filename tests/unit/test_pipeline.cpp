@@ -110,9 +110,12 @@ TEST(PipelineClosedLoop, HeavySpatterAndFivePercentCorruptFrames) {
 // the stripe vanishes into light. That is not the plates' end: before the check for light
 // where the stripe was (SeamMsg::blinded) the planner took it for one and the run FINISHED
 // after 53 of 308 mm with the arc off, as if the seam were done. Now the path goes stale and
-// the supervisor stops the weld (a fault, not a finish).
+// the supervisor stops the weld (a fault, not a finish). With the exposure fixed, as a camera
+// without camera.auto_exposure has it (config/sim-cell.yaml turns it on).
 TEST(PipelineClosedLoop, ACameraBlindedByTheArcNeverFinishesTheWeld) {
-  const SimReport r = run(test::sim_cell(), scenario("v-groove-spatial-spatter.yaml"));
+  config::CellConfig cell = test::sim_cell();
+  cell.camera.auto_exposure.enabled = false;
+  const SimReport r = run(cell, scenario("v-groove-spatial-spatter.yaml"));
   print("v-groove-spatial-spatter.yaml", r);
   expect_within_limits(r);
   EXPECT_EQ(r.state, "FAULT");
@@ -121,6 +124,38 @@ TEST(PipelineClosedLoop, ACameraBlindedByTheArcNeverFinishesTheWeld) {
   EXPECT_FALSE(r.arc_on_at_end);
   ASSERT_TRUE(r.weld.has_value()) << "the arc went on (the approach saw the groove before ignition)";
   EXPECT_LT(r.weld->welded_mm, 0.5 * r.seam_length_mm);
+}
+
+// The same weld with camera.auto_exposure (issue 20: v-groove-spatial-spatter.yaml FINISHES):
+// the exposure shortens from 500 us when the glare saturates the plates beside the stripe at
+// ignition, the groove shows again above the glare and the whole seam is welded. Without it
+// (the test above) FAULT seam_lost after 13 mm.
+TEST(PipelineClosedLoop, AutoExposureWeldsThroughTheArcGlare) {
+  const config::CellConfig cell = test::sim_cell();
+  ASSERT_TRUE(cell.camera.auto_exposure.enabled) << "config/sim-cell.yaml has camera.auto_exposure on";
+  const SimReport r = run(cell, scenario("v-groove-spatial-spatter.yaml"));
+  print("v-groove-spatial-spatter.yaml, auto-exposure", r);
+  std::printf("[ figures  ] exposure: %llu changes, shortest %.0f us\n",
+              static_cast<unsigned long long>(r.metrics.exposure_changes), r.metrics.exposure_min_s * 1e6);
+  expect_within_limits(r);
+  EXPECT_EQ(r.state, "FINISHED");
+  EXPECT_TRUE(r.faults.empty()) << r.faults.front();
+  EXPECT_FALSE(r.arc_on_at_end);
+  EXPECT_LE(r.tracking_error_mm.mean, 0.1);
+  EXPECT_LE(r.tracking_error_mm.max, 0.5);
+  ASSERT_TRUE(r.weld.has_value());
+  EXPECT_GE(r.weld->welded_mm, 0.95 * r.seam_length_mm);
+  EXPECT_GE(r.metrics.exposure_changes, 1u);
+  EXPECT_LT(r.metrics.exposure_min_s, 0.6 * cell.camera.exposure_s);
+  EXPECT_GE(r.metrics.exposure_min_s, cell.camera.auto_exposure.min_exposure_s);
+  EXPECT_EQ(r.metrics.exposure_errors, 0u);
+}
+
+// Without glare the exposure stays where the config put it.
+TEST(PipelineClosedLoop, AutoExposureLeavesACleanWeldAlone) {
+  const SimReport r = run(test::sim_cell(), scenario("v-groove-straight.yaml"));
+  EXPECT_EQ(r.state, "FINISHED");
+  EXPECT_EQ(r.metrics.exposure_changes, 0u);
 }
 
 TEST(PipelineClosedLoop, FiveTimesTheTravelSpeedStaysOnTheSeam) {
@@ -386,6 +421,57 @@ TEST(PipelinePlannerStage, TheWeldEndsOnItsEndPointNotAtThePlatesEnd) {
   // A weld end without a direction is refused at start-up.
   cfg.weld_end = runtime::PipelineConfig::WeldEnd{Vec3(40, 0, 0), Vec3::Zero()};
   EXPECT_THROW(runtime::PlannerStage{cfg}, std::invalid_argument);
+}
+
+// The plates' end (issue 21: the arc off where the torch reaches the measured end): the
+// extractor stops answering 4 mm before the plates end (the V-groove's top surface leaves the
+// stripe) while the stripe still crosses the seam's pixel, then it leaves it and vanishes.
+// The path goes on along its tangent to where it left (between the camera's last frame with
+// the stripe at the seam's pixel and its first without, SeamMsg::stripe_at_seam). Before, the path ended on the last valid point, 4 mm short:
+// the end gaps of 3.6-7 mm in `seamtrack sim`.
+TEST(PipelinePlannerStage, AtThePlatesEndThePathReachesWhereTheStripeVanished) {
+  auto run = [](double extend_max_mm, double& last_x) {
+    runtime::PipelineConfig cfg = runtime::PipelineConfig::from_cell(test::sim_cell());
+    cfg.joint = extract::Joint::fillet;
+    cfg.end_extend_max_mm = extend_max_mm;
+    runtime::PlannerStage planner(cfg);
+    runtime::SpscQueue<runtime::PathMsg> q(1024);
+    std::vector<runtime::SeamMsg> frames = straight_seam();  // valid to x = 60 mm
+    // x 60.3 .. 64.2 mm: refused with the stripe whole; then (the plates end at 64.35) short.
+    for (int k = 201; k <= 240; ++k) {
+      runtime::SeamMsg m = frames.back();
+      m.sequence = static_cast<std::uint64_t>(k);
+      m.t_s = 0.03 * k;
+      m.valid = m.extracted = false;
+      m.point = {};
+      m.camera_mm = Vec3(0.3 * k, 0, 0) + Vec3(-30, 0, 120);
+      m.stripe_length_px = k <= 214 ? 800 : 40;
+      m.stripe_at_seam = k <= 214;  // the stripe crosses the last seam pixel until the end
+      frames.push_back(m);
+    }
+    int ends = 0;
+    last_x = -1;
+    for (const runtime::SeamMsg& m : frames) {
+      planner.process(m, q, 0);
+      runtime::PathMsg msg;
+      while (q.try_pop(msg)) {
+        if (msg.kind == runtime::PathMsg::kEnd) ++ends;
+        if (msg.kind == runtime::PathMsg::kPoint) last_x = msg.point.path.translation().x();
+      }
+    }
+    EXPECT_TRUE(planner.ended());
+    EXPECT_EQ(ends, 1);
+  };
+  double last_x = 0;
+  run(10, last_x);
+  std::printf("[ planner ] plates' end at x = 64.35 mm: the path's last point at x = %.3f mm\n", last_x);
+  EXPECT_NEAR(last_x, 64.35, 0.2);
+  run(2, last_x);  // the extension is bounded
+  EXPECT_NEAR(last_x, 62.0, 0.05);
+  run(0, last_x);  // off: the old behaviour, short of the last valid point (the path
+                   // builder's kept points are means of the points since the last one)
+  EXPECT_GT(last_x, 59.0);
+  EXPECT_LE(last_x, 60.0);
 }
 
 // ---- the motion stage on its own ----

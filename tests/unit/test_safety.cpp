@@ -530,5 +530,43 @@ TEST(PipelineSafety, APipelineNotStartedIsIdleAndSwitchesNothing) {
   EXPECT_EQ(p.state(), runtime::PipelineState::idle);
 }
 
+// camera.auto_exposure with a camera that cannot change its exposure while streaming: start-up
+// refuses it, naming the key (a tracker that silently keeps a saturated exposure is worse).
+TEST(PipelineSafety, AutoExposureOnACameraWithoutExposureControlIsRefusedAtStartUp) {
+  class FixedExposure final : public hal::Camera {
+   public:
+    explicit FixedExposure(hal::Camera& c) : c_(c) {}
+    hal::StartupStatus open(const hal::CameraSettings& s) override { return c_.open(s); }
+    hal::StartupStatus start() override { return c_.start(); }
+    void stop() noexcept override { c_.stop(); }
+    int width() const noexcept override { return c_.width(); }
+    int height() const noexcept override { return c_.height(); }
+    hal::CameraStatus grab(double d, hal::Image8& dst, hal::FrameMeta& m) noexcept override { return c_.grab(d, dst, m); }
+    const char* last_error() const noexcept override { return c_.last_error(); }
+
+   private:
+    hal::Camera& c_;
+  };
+  config::CellConfig cell = test::sim_cell();
+  ASSERT_TRUE(cell.camera.auto_exposure.enabled);
+  hal::ManualClock clock;
+  std::string err;
+  auto simcell = sim::SimCell::create(cell, spatial(), clock, err);
+  ASSERT_TRUE(simcell) << err;
+  FixedExposure cam(simcell->camera());
+  ASSERT_TRUE(cam.open(hal::camera_settings(cell.camera)));
+  EXPECT_FALSE(cam.has_exposure_control());
+  EXPECT_FALSE(cam.set_exposure(100e-6));
+  try {
+    runtime::Pipeline p(runtime::PipelineConfig::from_cell(cell), clock, cam, simcell->robot(), simcell->welder());
+    ADD_FAILURE() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("camera.auto_exposure.enabled"), std::string::npos) << e.what();
+  }
+  cell.camera.auto_exposure.enabled = false;
+  EXPECT_NO_THROW(runtime::Pipeline(runtime::PipelineConfig::from_cell(cell), clock, cam, simcell->robot(),
+                                    simcell->welder()));
+}
+
 }  // namespace
 }  // namespace seamtrack

@@ -566,3 +566,49 @@ TEST(SimRenderer, LargeSensorRendersAndRejectsWrongImageSize) {
   hal::Image8 wrong(1536, 1024);
   EXPECT_THROW(r.render(sc.stripe, sc.base_T_camera, 0, wrong, t), std::invalid_argument);
 }
+
+// The exposure (StripeRenderer::set_light_gain, what the simulated camera's set_exposure
+// changes): every light scales before the clip, the read noise does not, and gain 1 is the
+// frame without it, byte for byte.
+TEST(SimRenderer, LightScalesWithTheExposureBeforeTheClip) {
+  const RefSensor sensor = reference_sensor();
+  ImagingParams p;
+  p.seed = 3;
+  p.peak_gray = 200;        // unsaturated, so that the stripe's scaling shows
+  p.background_gray = 40;
+  p.arc_glare = 0.8;        // saturates the image near the torch at gain 1
+  StripeRenderer r(sensor.camera, sensor.width, sensor.height, p);
+  const Workpiece wp = make_workpiece(JointType::v_groove, false);
+  const Scene sc = scene(wp, sensor, 120);
+  ASSERT_TRUE(sc.stripe.ok());
+  hal::Image8 a(sensor.width, sensor.height), b(sensor.width, sensor.height), c(sensor.width, sensor.height);
+  FrameTruth truth;
+  r.render(sc.stripe, sc.base_T_camera, 5, a, truth);
+  r.set_light_gain(1.0);
+  r.render(sc.stripe, sc.base_T_camera, 5, b, truth);
+  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size_bytes())) << "gain 1 changes the frame";
+  r.set_light_gain(0.25);
+  EXPECT_DOUBLE_EQ(r.light_gain(), 0.25);
+  r.render(sc.stripe, sc.base_T_camera, 5, c, truth);
+  // Unsaturated pixels scale by the gain (within the 8-bit rounding); saturated ones come out
+  // of the clip: at a quarter of the light nothing reaches 255 but spatter-free glare peaks.
+  int checked = 0, saturated_before = 0, saturated_after = 0;
+  for (int y = 0; y < sensor.height; y += 7) {
+    for (int x = 0; x < sensor.width; x += 7) {
+      const int va = a.at(x, y), vc = c.at(x, y);
+      saturated_before += va == 255 ? 1 : 0;
+      saturated_after += vc == 255 ? 1 : 0;
+      if (va < 250) {
+        EXPECT_NEAR(vc, 0.25 * va, 1.01) << x << "," << y;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 10000);
+  EXPECT_GT(saturated_before, 500) << "the glare does not saturate at gain 1: the test shows nothing";
+  EXPECT_LT(saturated_after, saturated_before / 20);
+  r.set_light_gain(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_DOUBLE_EQ(r.light_gain(), 1.0);
+  r.set_light_gain(1e9);
+  EXPECT_DOUBLE_EQ(r.light_gain(), 16.0);
+}

@@ -148,8 +148,15 @@ struct CameraConfig {
   CameraBackend backend = CameraBackend::sim;
   int width_px = 0, height_px = 0;  // sensor resolution
   Roi roi{};                        // always set; the full sensor when the file has none
-  double exposure_s = 0;
+  double exposure_s = 0;  // the exposure opened with; auto-exposure's longest
   double gain_db = 0;
+  /// camera.auto_exposure (docs/hardware.md "Auto-exposure").
+  struct AutoExposure {
+    bool enabled = false;
+    double min_exposure_s = 20e-6;
+    double target_gray = 128;
+  };
+  AutoExposure auto_exposure{};
   double frame_rate_hz = 0;
   double frame_timeout_s = 0;  // how long one grab waits for a frame
   TriggerMode trigger = TriggerMode::free_run;

@@ -48,6 +48,16 @@ class Camera {
   /// Waits until deadline_s (the cell's clock) for the next frame and writes it into dst,
   /// which must have width() x height() pixels.
   virtual CameraStatus grab(double deadline_s, Image8& dst, FrameMeta& meta) noexcept = 0;
+  /// Whether set_exposure() works on this camera (after open()).
+  virtual bool has_exposure_control() const noexcept { return false; }
+  /// Changes the exposure time while streaming (the auto-exposure, camera.auto_exposure),
+  /// called between grabs from the thread that grabs. Takes effect from a later frame (the
+  /// next in the simulator, one or two later on a real camera). false when it failed or the
+  /// camera has no such control (last_error() says why, when has_exposure_control()).
+  virtual bool set_exposure(double exposure_s) noexcept {
+    (void)exposure_s;
+    return false;
+  }
   /// What went wrong in the last call that did not return ok (a static or preallocated
   /// string, valid until the next call).
   virtual const char* last_error() const noexcept = 0;

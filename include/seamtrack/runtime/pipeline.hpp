@@ -27,6 +27,7 @@
 #include "seamtrack/core/trajectory.hpp"
 #include "seamtrack/core/velocity_law.hpp"
 #include "seamtrack/core/waypoint_move.hpp"
+#include "seamtrack/extract/exposure.hpp"
 #include "seamtrack/extract/extractor.hpp"
 #include "seamtrack/hal/camera.hpp"
 #include "seamtrack/hal/clock.hpp"
@@ -114,6 +115,11 @@ struct PipelineConfig {
   double end_gap_mm = 4;              // ... spanning at least this much travel since the last valid one,
   double end_stripe_ratio = 0.5;      // ... each with a stripe shorter than this share of the usual
                                       // (the plates end: the stripe shortens and vanishes)
+  double end_extend_max_mm = 10;      // at the plates' end the path goes on along its tangent from the
+                                      // last seam point to the measured end (where the laser line
+                                      // left the plates at the seam: between the camera's last frame
+                                      // whose stripe crossed the seam's pixel and its first that did
+                                      // not, SeamMsg::stripe_at_seam), at most this far
   double shortening_stripe_ratio = 0.8; // invalid frames with a stripe shorter than this share of
                                         // the usual may be the plates' end: the supervisor's
                                         // safety.max_invalid_ms does not count them
@@ -180,6 +186,11 @@ struct SeamMsg {
   /// stripe here is not the plates' end. Such frames still do not count toward
   /// safety.max_invalid_ms (a short stripe never does); the path going stale stops them.
   bool blinded = false;
+  /// Not extracted, and this frame's stripe still crosses the last extracted frame's seam
+  /// pixel (within ExtractionStage::kSeamCols columns and kSeamRows rows): the joint is still
+  /// under the laser line. The first frame without it after the seam's last point is where
+  /// the laser line left the plates at the seam (the planner's measured end).
+  bool stripe_at_seam = false;
   std::int64_t proc_ns = 0;    // CPU-side processing time of this frame so far (steady_clock)
 };
 
@@ -260,11 +271,17 @@ class ExtractionStage {
   /// One frame -> one message (seam point in the base frame with the pose at the frame time).
   SeamMsg process(const Frame& frame, PoseHistory& poses) noexcept;
   const extract::ExtractResult& last() const noexcept { return *last_; }
+  /// camera.auto_exposure: whether the stage steps the exposure, and the exposure it wants
+  /// the camera at (camera.exposure_us until the glare saturates beside the stripe).
+  bool auto_exposure() const noexcept { return auto_exposure_; }
+  double exposure_s() const noexcept { return exposure_.exposure_s(); }
 
   static constexpr int kBlindSamples = 64;     // points kept along the last good stripe
   static constexpr int kBlindGray = 230;       // "lit": this gray or more within kBlindRows
   static constexpr int kBlindRows = 4;         // rows either side of the sampled point
   static constexpr double kBlindLitShare = 0.9;
+  static constexpr int kSeamCols = 8;          // SeamMsg::stripe_at_seam: columns either side
+  static constexpr int kSeamRows = 20;         // and rows from the last seam pixel
 
  private:
   /// Whether the frame is lit where the last good stripe was and `line` (this frame's, may
@@ -276,8 +293,13 @@ class ExtractionStage {
   double max_extrapolation_s_;
   const extract::ExtractResult* last_ = nullptr;
   // Points of the last extracted frame's stripe (column, row), spread along it.
-  std::array<std::array<int, 2>, kBlindSamples> stripe_samples_{};
+  std::array<std::array<std::int32_t, 2>, kBlindSamples> stripe_samples_{};
   int stripe_sample_count_ = 0;
+  Vec2 last_seam_px_ = Vec2::Zero();  // the last extracted frame's seam pixel
+  bool have_seam_px_ = false;
+  bool auto_exposure_ = false;
+  int beside_px_ = 12;
+  extract::ExposureControl exposure_;
 };
 
 class PlannerStage {
@@ -306,6 +328,21 @@ class PlannerStage {
   std::optional<PipelineConfig::WeldEnd> weld_end_;  // direction normalised
   SeamPoint last_point_;       // the last valid seam point (the weld end's crossing)
   bool have_valid_ = false, ended_ = false;
+  /// At the plates' end (finish from process()): the seam point where the stripe vanished,
+  /// on the path's tangent from its newest point (false: no such point, or not past it).
+  bool measured_end(SeamPoint& x) const noexcept;
+  double end_extend_max_mm_;
+  double downsample_mm_;
+  PathPoint last_emitted_;      // the newest path point sent
+  bool have_emitted_ = false;
+  bool end_at_plates_ = false;  // finish() came from the plates' end: extend to the measured end
+  // The newest seam points Pauta kept (ring): the path's tangent at its end.
+  static constexpr int kKept = 32;
+  std::array<SeamPoint, kKept> kept_{};
+  int kept_n_ = 0, kept_head_ = 0;
+  Vec3 last_long_camera_ = Vec3::Zero(), first_short_camera_ = Vec3::Zero();
+  double first_short_t_s_ = 0;
+  bool have_long_ = false, have_first_short_ = false;
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
   int invalid_all_ = 0;        // invalid frames in a row with a full stripe
   double stripe_px_ = 0;       // running mean of the stripe length of valid frames
@@ -419,6 +456,8 @@ struct PipelineMetrics {
   std::uint64_t commands = 0, command_errors = 0;  // send_twist not ok
   std::uint64_t control_overruns = 0, control_skipped = 0;
   double control_max_late_s = 0;
+  std::uint64_t exposure_changes = 0, exposure_errors = 0;  // camera.auto_exposure's set_exposure calls
+  double exposure_min_s = 0;  // the shortest exposure set (camera.exposure_us when never changed)
   std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
 };
 
@@ -563,6 +602,9 @@ class Pipeline {
   std::atomic<std::uint64_t> frames_{0}, frames_valid_{0}, frames_no_pose_{0}, grab_timeouts_{0}, grab_errors_{0},
       pool_exhausted_{0}, outliers_{0}, accepted_{0}, path_points_{0}, commands_{0}, command_errors_{0},
       overruns_{0}, skipped_{0}, buffer_refused_{0};
+  std::atomic<std::uint64_t> exposure_changes_{0}, exposure_errors_{0};  // capture thread
+  std::atomic<double> exposure_want_s_{0};  // extraction -> capture (camera.auto_exposure)
+  std::atomic<double> exposure_min_s_{0};   // capture thread
   std::atomic<double> max_late_s_{0};
   // Health signals for the supervisor (each written by one thread).
   std::array<std::atomic<double>, static_cast<std::size_t>(WatchedThread::count)> beats_{};

@@ -148,6 +148,12 @@ class StripeRenderer {
   /// cell turns it off while its welder's arc is off (default on).
   void set_arc_light(bool on) noexcept { arc_light_ = on; }
   bool arc_light() const noexcept { return arc_light_; }
+  /// The exposure relative to the one the scenario's gray levels are for (1): every light in
+  /// the frame (the stripe, the plates' background, glare, spatter, reflections) scales with
+  /// it before the 8-bit clip; the pixel noise (read noise) does not. 1 renders exactly what
+  /// it rendered without it. Clamped to [1/64, 16].
+  void set_light_gain(double gain) noexcept;
+  double light_gain() const noexcept { return gain_; }
   const CameraModel& camera() const { return cam_; }
   int width() const { return w_; }
   int height() const { return h_; }
@@ -207,6 +213,8 @@ class StripeRenderer {
   float cur_fa_ = 1, cur_fb_ = 1;      // factors on 1 / 2 sigma^2 toward -v and +v (stripe_skew)
   int cur_lut_n_ = 0;
   bool arc_light_ = true;
+  double gain_ = 1.0;
+  std::int32_t gain_q10_ = 1024;  // gain_ in 1/1024
   std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
   std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in
   std::vector<std::int32_t> acc_;      // one row of the composition

@@ -154,10 +154,11 @@ int run(const Args& a) {
                              rep.arc_burn_s, rep.arc_on_at_end ? "ON" : "off");
     if (rep.robot_stopped_after_ms) std::cout << fmt::format("; robot stopped {:.0f} ms after the end", *rep.robot_stopped_after_ms);
     std::cout << '\n';
-    if (rep.weld)
-      std::cout << fmt::format("weld: {:.1f} mm welded; the arc went on {:.2f} mm after the seam's start and off "
-                               "{:.2f} mm before its end\n",
-                               rep.weld->welded_mm, rep.weld->start_gap_mm, rep.weld->end_gap_mm);
+    if (rep.metrics.exposure_changes > 0 || rep.metrics.exposure_errors > 0)
+      std::cout << fmt::format("exposure: {} changes, shortest {:.0f} us; {} refused by the camera\n",
+                               rep.metrics.exposure_changes, rep.metrics.exposure_min_s * 1e6,
+                               rep.metrics.exposure_errors);
+    if (rep.weld) std::cout << weld_text(rep.weld) << '\n';
   } else {
     nlohmann::ordered_json j;
     j["completed"] = rep.completed;
@@ -201,13 +202,7 @@ int run(const Args& a) {
     j["robot_stopped_after_ms"] =
         rep.robot_stopped_after_ms ? nlohmann::ordered_json(r4(*rep.robot_stopped_after_ms)) : nullptr;
     // Where the arc burned along the true seam (null: it never went on).
-    if (rep.weld) {
-      j["weld"] = {{"start_gap_mm", r4(rep.weld->start_gap_mm)},
-                   {"end_gap_mm", r4(rep.weld->end_gap_mm)},
-                   {"welded_mm", r4(rep.weld->welded_mm)}};
-    } else {
-      j["weld"] = nullptr;
-    }
+    j["weld"] = weld_json(rep.weld);
     std::cout << j.dump() << std::endl;
   }
   return rc;

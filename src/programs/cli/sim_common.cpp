@@ -2,6 +2,9 @@
 
 #include "cli.hpp"
 
+#include <fmt/format.h>
+
+#include <cmath>
 #include <iostream>
 
 namespace seamtrack::cli {
@@ -24,6 +27,23 @@ namespace {
 nlohmann::json vec(const Vec2& v) { return {v.x(), v.y()}; }
 nlohmann::json vec(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
 }  // namespace
+
+nlohmann::ordered_json weld_json(const std::optional<runtime::SimReport::Weld>& w) {
+  if (!w) return nullptr;
+  auto r4 = [](double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; };
+  nlohmann::ordered_json j;
+  j["start_gap_mm"] = r4(w->start_gap_mm);
+  j["end_gap_mm"] = r4(w->end_gap_mm);
+  j["welded_mm"] = r4(w->welded_mm);
+  return j;
+}
+
+std::string weld_text(const std::optional<runtime::SimReport::Weld>& w) {
+  if (!w) return {};
+  return fmt::format("weld: {:.1f} mm welded; the arc went on {:.2f} mm after the seam's start and off {:.2f} mm "
+                     "before its end",
+                     w->welded_mm, w->start_gap_mm, w->end_gap_mm);
+}
 
 nlohmann::json truth_json(const sim::FrameTruth& t) {
   nlohmann::json j;

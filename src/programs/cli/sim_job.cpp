@@ -167,6 +167,7 @@ int run_sim_job(const SimJobArgs& a) {
                               {"rmse", r4(w.tracking.tracking_error_mm.rmse)}};
     o["arc_burn_s"] = r4(w.tracking.arc_burn_s);
     o["arc_on_at_end"] = w.tracking.arc_on_at_end;
+    o["weld"] = weld_json(w.tracked ? w.tracking.weld : std::nullopt);
     o["arc_off_for_transit"] = w.transit.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(w.arc_off_for_transit);
     o["transit_waypoints"] = w.transit.size();
     if (w.transit.empty()) {
@@ -198,6 +199,7 @@ int run_sim_job(const SimJobArgs& a) {
                                w.tracked ? w.tracking.state : std::string("not started"),
                                w.tracking.tracking_error_mm.mean, w.tracking.tracking_error_mm.max,
                                w.tracking.arc_burn_s, w.tracking.arc_on_at_end ? "ON" : "off");
+      if (w.tracked && w.tracking.weld) std::cout << "  " << weld_text(w.tracking.weld) << '\n';
       if (!w.transit.empty())
         std::cout << fmt::format("  transit to the next weld: {}, {:.1f} s, {:.0f} mm, crossing at least {:.1f} mm "
                                  "above the workpiece's top, {:.2f} mm off at the end\n",

@@ -8,7 +8,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -115,6 +117,50 @@ TEST(AravisFake, FramesHaveTheConfiguredRoiFormatAndIncreasingTimesAndSequence) 
   const Grabbed after = grab(*cam, clock, img, 0.05);
   EXPECT_EQ(after.status, hal::CameraStatus::not_streaming);
   EXPECT_THAT(cam->last_error(), HasSubstr("not streaming"));
+}
+
+// camera.auto_exposure's set_exposure on a camera we did not write: the Fake scales its test
+// pattern by 1 + log10(ExposureTime / 10 ms) (arv_fake_camera_diagonal_ramp), so 5 ms gives
+// frames at 0.699 of the 10 ms brightness.
+TEST(AravisFake, SetExposureWhileStreamingDarkensTheFrames) {
+  hal::WallClock clock;
+  const cfg::CellConfig cell = fake_cell();
+  std::string err;
+  auto cam = hal::make_aravis_camera(cell, clock, err);
+  ASSERT_TRUE(cam) << err;
+  EXPECT_FALSE(cam->has_exposure_control());
+  EXPECT_FALSE(cam->set_exposure(5e-3));
+  EXPECT_THAT(cam->last_error(), HasSubstr("before open()"));
+  ASSERT_TRUE(cam->open(settings_of(cell)));
+  EXPECT_TRUE(cam->has_exposure_control());
+  ASSERT_TRUE(cam->start());
+  hal::Image8 img(cam->width(), cam->height());
+  // The share of the unscaled pattern (x + y + frame id) % 255 a frame holds.
+  auto brightness = [&](const hal::FrameMeta& m) {
+    const auto fid = static_cast<int>(m.sequence % 65535);
+    double got = 0, full = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        got += img.at(x, y);
+        full += (x + y + fid) % 255;
+      }
+    return got / full;
+  };
+  Grabbed g = grab(*cam, clock, img);
+  ASSERT_EQ(g.status, hal::CameraStatus::ok) << cam->last_error();
+  EXPECT_NEAR(brightness(g.meta), 1.0, 0.01);
+  ASSERT_TRUE(cam->set_exposure(5e-3)) << cam->last_error();
+  double share = 1;
+  for (int i = 0; i < 10 && share > 0.85; ++i) {  // a frame or two may have been exposed before
+    g = grab(*cam, clock, img);
+    ASSERT_EQ(g.status, hal::CameraStatus::ok) << cam->last_error();
+    share = brightness(g.meta);
+  }
+  EXPECT_NEAR(share, 1.0 + std::log10(0.5), 0.01);
+  EXPECT_FALSE(cam->set_exposure(-1));
+  EXPECT_FALSE(cam->set_exposure(std::numeric_limits<double>::quiet_NaN()));
+  EXPECT_THAT(cam->last_error(), HasSubstr("positive number of seconds"));
+  cam->stop();
 }
 
 TEST(AravisFake, Mono16IsConvertedToItsTop8Bits) {

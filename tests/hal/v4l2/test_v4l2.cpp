@@ -46,6 +46,10 @@ hal::StartupStatus open_v4l2(const cfg::CellConfig& cell) {
   EXPECT_EQ(cam->grab(clock.now_s() + 0.01, img, m), hal::CameraStatus::not_streaming);
   EXPECT_THAT(cam->last_error(), HasSubstr("not streaming"));
   EXPECT_FALSE(cam->start());
+  // No exposure control either (camera.auto_exposure is refused at start-up then).
+  EXPECT_FALSE(cam->has_exposure_control());
+  EXPECT_FALSE(cam->set_exposure(100e-6));
+  EXPECT_THAT(cam->last_error(), HasSubstr("set_exposure before open()"));
   return s;
 }
 
