@@ -678,6 +678,12 @@ void StripeRenderer::draw_spatter(const Vec2& gc, FrameTruth& truth) {
 // ---------------------------------------------------------------------------------------
 // Composition: background + noise + glare + signal, clipped to 8 bits; clears sig_.
 
+void StripeRenderer::set_row_window(int first_row, int rows) noexcept {
+  win_lo_ = std::clamp(first_row, 0, h_);
+  win_hi_ = rows <= 0 ? h_ : std::clamp(first_row + rows, win_lo_, h_);
+  if (rows <= 0) win_lo_ = 0;
+}
+
 void StripeRenderer::set_light_gain(double gain) noexcept {
   gain_ = std::isfinite(gain) ? std::clamp(gain, 1.0 / 64.0, 16.0) : 1.0;
   gain_q10_ = static_cast<std::int32_t>(std::lround(gain_ * 1024.0));
@@ -737,11 +743,19 @@ void StripeRenderer::compose(std::uint64_t frame_index, hal::Image8& out, bool g
   };
   for (int y = 0; y < h_; ++y) {
     const auto yz = static_cast<std::size_t>(y);
+    const int lo = row_lo_[yz], hi = row_hi_[yz];
+    const bool span = lo <= hi;
+    if (y < win_lo_ || y >= win_hi_) {  // outside the row window: not composed, only cleared
+      if (span) {
+        std::memset(sig_.data() + yz * wz + static_cast<std::size_t>(lo), 0, static_cast<std::size_t>(hi - lo + 1) * sizeof(std::uint16_t));
+        row_lo_[yz] = w_;
+        row_hi_[yz] = -1;
+      }
+      continue;
+    }
     const std::int16_t* nz =
         noise ? noise_.data() + row_offset(p_.seed, frame_index, kStreamRows, y) : nullptr;
     std::uint8_t* o = out.row(y);
-    const int lo = row_lo_[yz], hi = row_hi_[yz];
-    const bool span = lo <= hi;
     // The part of the row the signal lives in.
     const std::size_t a = span ? static_cast<std::size_t>(lo) : wz;
     const std::size_t b = span ? static_cast<std::size_t>(hi) + 1 : wz;

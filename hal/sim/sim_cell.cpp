@@ -118,8 +118,11 @@ class SimCamera final : public hal::Camera {
     cell_.renderer_.set_arc_light(cell_.scenario_.imaging.arc_light == ArcLight::always ||
                                   cell_.welder_->state(t_k).arc == hal::ArcState::on);
     cell_.renderer_.set_light_gain(gain_);
+    // Only the ROI's rows are composed (the columns are cropped below).
+    cell_.renderer_.set_row_window(full_roi_ ? 0 : settings_.roi_y_px, full_roi_ ? 0 : settings_.roi_height_px);
     hal::Image8& target = full_roi_ ? dst : full_;
     cell_.render_at(pose, next_index_, s_hint_, target, truth_);
+    cell_.renderer_.set_row_window(0, 0);
     if (truth_.stripe_status == StripeStatus::ok) s_hint_ = truth_.s_mm;
     if (cell_.faults_.active(FaultType::camera_garbage, t_k)) {
       cell_.renderer_.garbage_frame(next_index_, target);

@@ -1,5 +1,6 @@
 #include "seamtrack/core/waypoint_move.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -35,10 +36,12 @@ WaypointMove::WaypointMove(const VelocityLawConfig& law, const WaypointMoveConfi
       buffer_(capacity) {
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   if (!positive(cfg.speed_mm_s) || !positive(cfg.settle_speed_mm_s) || !positive(cfg.in_position_mm) ||
-      !positive(cfg.in_position_rad) || !positive(cfg.rest_motion_mm))
-    throw std::invalid_argument("waypoint move: speeds, in-position tolerances and rest_motion_mm must be > 0");
-  if (cfg.max_settles < 0 || cfg.rest_cycles < 1)
-    throw std::invalid_argument("waypoint move: max_settles must be >= 0 and rest_cycles >= 1");
+      !positive(cfg.in_position_rad) || !positive(cfg.rest_speed_mm_s) || !positive(cfg.rest_s))
+    throw std::invalid_argument("waypoint move: speeds, in-position tolerances, rest_s and rest_speed_mm_s must be > 0");
+  if (cfg.max_settles < 0) throw std::invalid_argument("waypoint move: max_settles must be >= 0");
+  if (!positive(law.control_rate_hz)) throw std::invalid_argument("waypoint move: the law's control rate must be > 0");
+  rest_cycles_ = std::max(1, static_cast<int>(std::ceil(cfg.rest_s * law.control_rate_hz - 1e-9)));
+  rest_motion_mm_ = cfg.rest_speed_mm_s / law.control_rate_hz;
   if (cfg.in_position_mm <= law.reach_tolerance_mm)
     throw std::invalid_argument("waypoint move: in_position_mm (" + std::to_string(cfg.in_position_mm) +
                                 ") must exceed the law's reach_tolerance_mm (" + std::to_string(law.reach_tolerance_mm) +
@@ -103,7 +106,7 @@ MoveStatus WaypointMove::step(const Transform& tool, double tool_t_s, double now
     // An old pose says nothing of where the tool is: never at rest or in position on it.
     // The law decelerates; a state that stays stale fails the move.
     rest_ = 0;
-    if (++stale_ >= cfg_.rest_cycles) {
+    if (++stale_ >= rest_cycles_) {
       status_ = MoveStatus::failed;
       fail_reason_ = c.status;
     }
@@ -111,11 +114,11 @@ MoveStatus WaypointMove::step(const Transform& tool, double tool_t_s, double now
   }
   stale_ = 0;
   const Vec3 p = tool.translation();
-  const bool still = have_last_ && (p - last_p_).norm() < cfg_.rest_motion_mm;
+  const bool still = have_last_ && (p - last_p_).norm() < rest_motion_mm_;
   last_p_ = p;
   have_last_ = true;
   rest_ = buffer_.empty() && c.standstill() && still ? rest_ + 1 : 0;
-  if (rest_ < cfg_.rest_cycles) return status_;
+  if (rest_ < rest_cycles_) return status_;
 
   // At rest after the last waypoint: in position, or fly it again slowly.
   const bool in_position = (p - goal_.translation()).norm() <= cfg_.in_position_mm &&

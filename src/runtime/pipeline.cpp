@@ -103,11 +103,11 @@ PipelineConfig PipelineConfig::from_cell(const config::CellConfig& cell) {
 
 /// How old the newest path point may be before the motion stage stops: the planner's
 /// latency (Pauta's half window of frames, the fit's m kept points), the time the planner
-/// needs to see the seam's end (end_invalid_frames spanning end_gap_mm), and half a second.
+/// needs to see the seam's end (end_invalid_s spanning end_gap_mm), and half a second.
 static double max_path_age_s(const PipelineConfig& c) {
   const double fps = c.cell.camera.frame_rate_hz > 0 ? c.cell.camera.frame_rate_hz : 30;
   const double v = c.law.travel_speed_mm_s > 0 ? c.law.travel_speed_mm_s : 8;
-  return (c.pauta.window / 2 + 2 + c.end_invalid_frames) / fps +
+  return (c.pauta.window / 2 + 2) / fps + c.end_invalid_s +
          ((c.path.fit_neighbours + 2) * c.path.downsample_mm + c.end_gap_mm + 2) / v + 0.5;
 }
 
@@ -258,7 +258,9 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
       gamma_(cfg.search ? cfg.search->gamma.normalized() : Vec3::UnitX()),
       pauta_(cfg.pauta),
       builder_(cfg.path),
-      end_invalid_frames_(cfg.end_invalid_frames),
+      end_invalid_frames_(std::max(2, static_cast<int>(std::ceil(
+                                          cfg.end_invalid_s * (cfg.cell.camera.frame_rate_hz > 0 ? cfg.cell.camera.frame_rate_hz : 30.0) -
+                                          1e-9)))),
       end_gap_mm_(cfg.end_gap_mm),
       end_stripe_ratio_(cfg.end_stripe_ratio),
       shortening_ratio_(cfg.shortening_stripe_ratio),

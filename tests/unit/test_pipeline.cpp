@@ -226,6 +226,7 @@ struct RateCase {
   const char* name;
   const char* scenario;
   double frame_rate_hz;
+  bool roi = false;  // a 1536x256 ROI band around the stripe (rows 384-639), as real sensors run at 1000 frames/s
 };
 
 class PipelineFrameRate : public ::testing::TestWithParam<RateCase> {};
@@ -234,6 +235,7 @@ TEST_P(PipelineFrameRate, FinishesWithinTheBounds) {
   const RateCase& rc = GetParam();
   config::CellConfig cell = test::sim_cell();
   cell.camera.frame_rate_hz = rc.frame_rate_hz;
+  if (rc.roi) cell.camera.roi = config::Roi{0, 384, 1536, 256};
   const SimReport r = run(cell, scenario(rc.scenario));
   print(rc.name, r);
   expect_within_limits(r);
@@ -247,7 +249,13 @@ INSTANTIATE_TEST_SUITE_P(Rates, PipelineFrameRate,
                          ::testing::Values(RateCase{"v_groove_120hz", "v-groove-spatial.yaml", 120},
                                            RateCase{"v_groove_300hz", "v-groove-spatial.yaml", 300},
                                            RateCase{"fillet_120hz", "fillet-planar-curve.yaml", 120},
-                                           RateCase{"lap_300hz", "lap-spatial-curve.yaml", 300}),
+                                           RateCase{"fillet_300hz", "fillet-planar-curve.yaml", 300},
+                                           RateCase{"lap_120hz", "lap-spatial-curve.yaml", 120},
+                                           RateCase{"lap_300hz", "lap-spatial-curve.yaml", 300},
+                                           // ROI mode (issue 21): a quarter of the rows at 1000 frames/s.
+                                           RateCase{"v_groove_1000hz_roi", "v-groove-spatial.yaml", 1000, true},
+                                           RateCase{"fillet_1000hz_roi", "fillet-planar-curve.yaml", 1000, true},
+                                           RateCase{"lap_1000hz_roi", "lap-spatial-curve.yaml", 1000, true}),
                          [](const auto& p) { return std::string(p.param.name); });
 
 struct TorchCase {

@@ -612,3 +612,34 @@ TEST(SimRenderer, LightScalesWithTheExposureBeforeTheClip) {
   r.set_light_gain(1e9);
   EXPECT_DOUBLE_EQ(r.light_gain(), 16.0);
 }
+
+// The ROI band (StripeRenderer::set_row_window, what the simulated camera sets for a ROI):
+// the rows inside are the full frame's rows byte for byte, the rows outside are not written,
+// and the next full frame is as if no window had been used.
+TEST(SimRenderer, ARowWindowComposesOnlyItsRows) {
+  const RefSensor sensor = reference_sensor();
+  ImagingParams p = clean_params();
+  p.spatter = 0.5;
+  p.arc_glare = 0.5;
+  StripeRenderer r(sensor.camera, sensor.width, sensor.height, p);
+  const Workpiece wp = make_workpiece(JointType::v_groove, false);
+  const Scene sc = scene(wp, sensor, 120);
+  ASSERT_TRUE(sc.stripe.ok());
+  hal::Image8 full(sensor.width, sensor.height), band(sensor.width, sensor.height), again(sensor.width, sensor.height);
+  FrameTruth truth;
+  r.render(sc.stripe, sc.base_T_camera, 9, full, truth);
+  std::memset(band.data(), 77, band.size_bytes());
+  r.set_row_window(384, 256);
+  r.render(sc.stripe, sc.base_T_camera, 9, band, truth);
+  r.set_row_window(0, 0);
+  r.render(sc.stripe, sc.base_T_camera, 9, again, truth);
+  for (int y = 0; y < sensor.height; ++y) {
+    const bool inside = y >= 384 && y < 640;
+    if (inside) {
+      ASSERT_EQ(0, std::memcmp(band.row(y), full.row(y), static_cast<std::size_t>(sensor.width))) << "row " << y;
+    } else {
+      for (int x = 0; x < sensor.width; x += 97) ASSERT_EQ(band.at(x, y), 77) << x << "," << y;
+    }
+  }
+  EXPECT_EQ(0, std::memcmp(again.data(), full.data(), full.size_bytes())) << "the window left signal behind";
+}

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <deque>
+#include <utility>
 #include <numbers>
 #include <vector>
 
@@ -153,7 +154,7 @@ TEST(TrajWaypointMove, BadInputIsRefused) {
   cfg.speed_mm_s = 0;
   EXPECT_THROW(WaypointMove(law, cfg), std::invalid_argument);
   cfg = WaypointMoveConfig{};
-  cfg.rest_cycles = 0;
+  cfg.rest_s = 0;
   EXPECT_THROW(WaypointMove(law, cfg), std::invalid_argument);
 }
 
@@ -174,7 +175,7 @@ TEST(TrajWaypointMove, AStaleMeasuredPoseIsNeverInPositionAndFailsTheMove) {
   const double t_frozen = t;
   int stale_cycles = 0;
   MoveStatus st = MoveStatus::moving;
-  for (int k = 0; k < 10 * cfg.rest_cycles && st != MoveStatus::failed; ++k, t += dt) {
+  for (int k = 0; k < 10 * m.rest_cycles() && st != MoveStatus::failed; ++k, t += dt) {
     st = m.step(goal, t_frozen, t, c);
     EXPECT_NE(st, MoveStatus::arrived) << "arrived on a stale pose at cycle " << k;
     EXPECT_TRUE(c.linear_mm_s.allFinite());
@@ -182,13 +183,26 @@ TEST(TrajWaypointMove, AStaleMeasuredPoseIsNeverInPositionAndFailsTheMove) {
   }
   EXPECT_EQ(st, MoveStatus::failed);
   EXPECT_EQ(m.fail_reason(), MotionStatus::stale_state);
-  EXPECT_NEAR(stale_cycles, cfg.rest_cycles, 1);
+  EXPECT_NEAR(stale_cycles, m.rest_cycles(), 1);
 
   // A pose that is stale for fewer cycles does not fail the move; once fresh it arrives.
   ASSERT_TRUE(m.start(std::vector<Transform>{goal}));
   t = dt;
-  for (int k = 0; k < cfg.rest_cycles - 5; ++k, t += dt) m.step(goal, 0, t, c);
+  for (int k = 0; k < m.rest_cycles() - 5; ++k, t += dt) m.step(goal, 0, t, c);
   EXPECT_EQ(m.status(), MoveStatus::moving);
-  for (int k = 0; k < 4 * cfg.rest_cycles && st != MoveStatus::arrived; ++k, t += dt) st = m.step(goal, t, t, c);
+  for (int k = 0; k < 4 * m.rest_cycles() && st != MoveStatus::arrived; ++k, t += dt) st = m.step(goal, t, t, c);
   EXPECT_EQ(st, MoveStatus::arrived);
+}
+
+// The rest is a time (issue 21: no bound counted in cycles): 0.1 s is 25 cycles at 250 Hz,
+// 100 at 1000 Hz, 13 at 125 Hz.
+TEST(TrajWaypointMove, TheRestIsATimeAtTheControlRate) {
+  VelocityLawConfig law = cell_law();
+  const WaypointMoveConfig cfg;
+  for (const auto& [rate, cycles] : {std::pair{250.0, 25}, std::pair{1000.0, 100}, std::pair{125.0, 13}}) {
+    law.control_rate_hz = rate;
+    EXPECT_EQ(WaypointMove(law, cfg).rest_cycles(), cycles) << rate << " Hz";
+  }
+  law.control_rate_hz = 0;
+  EXPECT_THROW(WaypointMove(law, cfg), std::invalid_argument);
 }

@@ -26,10 +26,10 @@ struct WaypointMoveConfig {
   double in_position_mm = 0.2;      // arrived: within this of the last waypoint ...
   double in_position_rad = 0.0034906585039886592;  // ... and this (0.2 deg), at rest
   int max_settles = 5;              // re-flights of the last waypoint before giving up
-  int rest_cycles = 25;             // at rest: the command zero this many cycles (cover the
-                                    // robot's dead time + 3 x its lag: 100 ms at 250 Hz) ...
-  double rest_motion_mm = 0.05;     // ... and the measured pose moving less than this per
-                                    // cycle (above the measurement noise)
+  double rest_s = 0.1;              // at rest: the command zero this long (cover the robot's
+                                    // dead time + 3 x its lag; 25 cycles at 250 Hz) ...
+  double rest_speed_mm_s = 12.5;    // ... and the measured pose moving slower than this (above
+                                    // the measurement noise; 0.05 mm per cycle at 250 Hz)
 };
 
 enum class MoveStatus : std::uint8_t {
@@ -38,7 +38,7 @@ enum class MoveStatus : std::uint8_t {
   settling,  // at rest but not in position: flying the last waypoint again
   arrived,   // at rest within in_position of the last waypoint
   failed,    // not in position after max_settles, the law's input invalid, or the measured
-             // pose stale for rest_cycles cycles in a row (fail_reason says which)
+             // pose stale for rest_s (rest_cycles() cycles) in a row (fail_reason says which)
 };
 const char* to_string(MoveStatus s);
 
@@ -63,14 +63,18 @@ class WaypointMove {
   /// The last waypoint (Identity before the first start()).
   const Transform& goal() const noexcept { return goal_; }
   /// Why it failed: the law's status on the failing cycle (buffer_dry: not in position
-  /// after max_settles; stale_state: no fresh measured pose for rest_cycles cycles, the law
+  /// after max_settles; stale_state: no fresh measured pose for rest_cycles() cycles, the law
   /// decelerating meanwhile).
   MotionStatus fail_reason() const noexcept { return fail_reason_; }
+  /// rest_s at the law's control rate: max(1, ceil(rest_s x control_rate_hz)) cycles.
+  int rest_cycles() const noexcept { return rest_cycles_; }
 
  private:
   void push_goal() noexcept;
 
   WaypointMoveConfig cfg_;
+  int rest_cycles_ = 1;
+  double rest_motion_mm_ = 0;  // rest_speed_mm_s over one control cycle
   VelocityLaw cruise_, settle_;
   VelocityLaw* law_ = nullptr;
   LookaheadBuffer buffer_;

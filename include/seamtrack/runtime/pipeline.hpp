@@ -111,7 +111,8 @@ struct PipelineConfig {
   std::size_t lookahead_capacity = 1024;
   int start_points = 0;               // path points buffered before the approach (0: 2m + 1)
   double approach_max_mm = 150;       // creep at most this far without a path: fault no_seam
-  int end_invalid_frames = 8;         // the seam has ended after this many invalid frames ...
+  double end_invalid_s = 0.25;        // the seam has ended after invalid frames this long (at least
+                                      // 2 frames; 8 at 30 frames/s, 250 at 1000) ...
   double end_gap_mm = 4;              // ... spanning at least this much travel since the last valid one,
   double end_stripe_ratio = 0.5;      // ... each with a stripe shorter than this share of the usual
                                       // (the plates end: the stripe shortens and vanishes)
@@ -323,7 +324,7 @@ class PlannerStage {
   Vec3 gamma_ = Vec3::UnitX();
   PautaFilter pauta_;
   PathBuilder builder_;
-  int end_invalid_frames_;
+  int end_invalid_frames_;     // end_invalid_s at the camera's rate
   double end_gap_mm_, end_stripe_ratio_, shortening_ratio_;
   std::optional<PipelineConfig::WeldEnd> weld_end_;  // direction normalised
   SeamPoint last_point_;       // the last valid seam point (the weld end's crossing)

@@ -154,6 +154,10 @@ class StripeRenderer {
   /// it rendered without it. Clamped to [1/64, 16].
   void set_light_gain(double gain) noexcept;
   double light_gain() const noexcept { return gain_; }
+  /// Only rows [first_row, first_row + rows) of the image are written (the simulated camera's
+  /// ROI band: a 1536x256 ROI at 1000 frames/s composes a quarter of the pixels); the others
+  /// keep what they held. rows <= 0: every row (the default). The truth is unchanged.
+  void set_row_window(int first_row, int rows) noexcept;
   const CameraModel& camera() const { return cam_; }
   int width() const { return w_; }
   int height() const { return h_; }
@@ -214,6 +218,7 @@ class StripeRenderer {
   int cur_lut_n_ = 0;
   bool arc_light_ = true;
   double gain_ = 1.0;
+  int win_lo_ = 0, win_hi_ = 1 << 30;  // rows composed (set_row_window)
   std::int32_t gain_q10_ = 1024;  // gain_ in 1/1024
   std::vector<std::uint16_t> sig_;     // stripe + spatter signal, 1/32 gray
   std::vector<int> row_lo_, row_hi_;   // per row: the columns sig_ holds non-zero values in
