@@ -360,11 +360,8 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     invalid_all_ = 0;  // a readable frame ends a run of unreadable ones (no seam seen yet)
   }
   if (!have_valid_) return 0;
-  // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
-  // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)
-  // is not the end: the path then goes stale and the motion stage stops (seam_lost).
-  // Where the laser line left the plates at the seam: the last frame whose stripe still
-  // crossed the seam's pixel, and the first after it that did not.
+  // Where the laser line left the plates at the seam (measured_end): the last frame whose
+  // stripe still crossed the seam's pixel, and the first after it that did not.
   if (m.has_pose && !m.unreadable && !m.blinded) {
     if (m.stripe_at_seam) {
       last_long_camera_ = m.camera_mm;
@@ -375,6 +372,9 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
       have_first_short_ = true;
     }
   }
+  // The seam ends where the plates do: the stripe shortens and vanishes. An invalid frame
+  // with a full stripe (spatter, a corrupt frame, a groove the extractor does not accept)
+  // is not the end: the path then goes stale and the motion stage stops (seam_lost).
   if (!short_stripe) {
     invalid_run_ = 0;
     return 0;
@@ -400,8 +400,8 @@ bool PlannerStage::measured_end(SeamPoint& x) const noexcept {
   const Vec3 chord = newest.p_mm - at(k).p_mm;
   if (!(chord.norm() > 0.5) || !chord.allFinite()) return false;
   const Vec3 t = chord.normalized();
-  // The laser line moves with the camera: where the stripe vanished, along the seam, is as
-  // far past the newest point as the camera was past that point's camera position.
+  // The laser line moves with the camera: where it left the joint, along the seam, is as far
+  // past the newest point as the camera was then past that point's camera position.
   const Vec3 end_cam = 0.5 * (last_long_camera_ + first_short_camera_);
   const double d = std::min((end_cam - newest.camera_mm).dot(t), end_extend_max_mm_);
   if (!(d > 0.1)) return false;
@@ -959,7 +959,7 @@ void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
     hal::FrameMeta meta;
     if (auto_exposure) {
       const double want = exposure_want_s_.load(std::memory_order_acquire);
-      if (want != exposure_set_s) {  // a new request (retried on the next loop when refused)
+      if (want != exposure_set_s) {  // a new request (a refused one waits for the next request)
         if (camera_.set_exposure(want)) {
           exposure_set_s = want;
           exposure_changes_.fetch_add(1, std::memory_order_relaxed);
