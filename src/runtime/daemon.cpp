@@ -338,6 +338,11 @@ class Daemon {
       spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
                    before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
                    t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
+      const WeldProgress w = p.weld_progress();
+      if (w.started)
+        spdlog::info("weld: {:.1f} mm welded; the arc went on {:.2f} mm from the measured path's start and off {:.2f} mm "
+                     "before its measured end",
+                     w.welded_mm, w.start_gap_mm, w.end_gap_mm);
     }
     if (job_->runner) {
       job_->runner->stop();
@@ -539,6 +544,16 @@ class Daemon {
     j["latency_ms"] = {{"last", r4(p != nullptr ? p->last_latency_ms() : 0.0)},
                        {"max", r4(p != nullptr ? p->max_latency_ms() : 0.0)}};
     j["deviation_mm"] = r4(p != nullptr ? p->safety().deviation_mm : 0.0);
+    // Where the arc burned along the measured path (null until it goes on).
+    const WeldProgress w = p != nullptr ? p->weld_progress() : WeldProgress{};
+    if (w.started) {
+      j["weld"] = {{"start_gap_mm", r4(w.start_gap_mm)},
+                   {"end_gap_mm", r4(w.end_gap_mm)},
+                   {"welded_mm", r4(w.welded_mm)},
+                   {"arc_off", w.ended}};
+    } else {
+      j["weld"] = nullptr;
+    }
     j["job_time_s"] = r4(job_ ? job_->clock.now_s() : 0.0);
     j["uptime_s"] = r4(mono_s() - t0_);
     // A multi-weld job: which weld, which step (null for one seam).

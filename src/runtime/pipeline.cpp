@@ -1056,6 +1056,10 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
   bool have = false;
   std::uint64_t last_seq = 0, commands = 0, errors = 0, cycle = 0;
   bool search_published = false;
+  PathPoint first_target;
+  Vec3 last_tool = Vec3::Zero();
+  bool have_first_target = false, arc_seen = false;
+  double welded = 0;
   while (!stop_.load(std::memory_order_acquire)) {
     beat(WatchedThread::motion);
     maybe_stall(static_cast<int>(WatchedThread::motion));
@@ -1104,6 +1108,36 @@ void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
       if (latency_ns_.size() < latency_ns_.capacity()) latency_ns_.push_back(lat);
       last_latency_ns_.store(lat, std::memory_order_relaxed);
       if (lat > max_latency_ns_.load(std::memory_order_relaxed)) max_latency_ns_.store(lat, std::memory_order_relaxed);
+    }
+    // Where the arc burns along the measured path (WeldProgress).
+    if (!have_first_target && motion_.buffer().front() != nullptr) {
+      first_target = *motion_.buffer().front();
+      have_first_target = true;
+    }
+    const bool arc = arc_on_.load(std::memory_order_acquire);
+    if (arc && have) {
+      const Vec3 tool = st.base_T_tool.translation();
+      if (!arc_seen) {
+        arc_seen = true;
+        last_tool = tool;
+        // Along the path's travel direction at its first target.
+        const double gap = have_first_target ? (tool - first_target.target.translation()).dot(
+                                                   first_target.target.rotation().col(0))
+                                             : 0.0;
+        weld_start_gap_mm_.store(gap, std::memory_order_relaxed);
+        weld_started_.store(true, std::memory_order_release);
+      }
+      // The travel in steps of at least 1 mm: the measured pose's noise summed over every
+      // control cycle would lengthen it.
+      const double step = (tool - last_tool).norm();
+      if (step >= 1.0) {
+        welded += step;
+        last_tool = tool;
+      }
+      welded_mm_.store(welded + step, std::memory_order_relaxed);
+      weld_end_gap_mm_.store(sample.lookahead_mm, std::memory_order_relaxed);
+    } else if (arc_seen && !arc) {
+      weld_ended_.store(true, std::memory_order_release);
     }
     buffer_refused_.store(motion_.buffer_refused(), std::memory_order_relaxed);
     fault_.store(motion_.fault(), std::memory_order_release);
@@ -1239,6 +1273,16 @@ void Pipeline::supervisor_main(std::unique_ptr<ThreadBinding> b) {
     }
     loop.wait_next();
   }
+}
+
+WeldProgress Pipeline::weld_progress() const noexcept {
+  WeldProgress w;
+  w.started = weld_started_.load(std::memory_order_acquire);
+  w.ended = w.started && weld_ended_.load(std::memory_order_acquire);
+  w.start_gap_mm = weld_start_gap_mm_.load(std::memory_order_relaxed);
+  w.end_gap_mm = weld_end_gap_mm_.load(std::memory_order_relaxed);
+  w.welded_mm = welded_mm_.load(std::memory_order_relaxed);
+  return w;
 }
 
 PipelineMetrics Pipeline::metrics() const {

@@ -398,6 +398,7 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   rep.completed = st == PipelineState::finished;
   rep.sim_time_s = end_t;
   rep.metrics = end_metrics;
+  rep.measured_weld = pipeline->weld_progress();
   rep.frames = rep.metrics.frames;
   rep.frames_valid = rep.metrics.frames_valid;
   rep.outliers_rejected = rep.metrics.outliers_rejected;

@@ -18,6 +18,7 @@ expect_line "$err" "state APPROACH -> TRACKING" "tracking"
 expect_line "$err" "arc on \(the supervisor switched it on\)" "arc on while tracking"
 expect_line "$err" "the seam is finished: arc off" "arc off at the end"
 expect_line "$err" "FINISHED after [0-9.]+ s: [0-9]+ frames \([0-9]+ valid\)" "finished with counts"
+expect_line "$err" "weld: [0-9.]+ mm welded; the arc went on -?[0-9.]+ mm from the measured path's start and off [0-9.]+ mm before its measured end" "the weld's extent logged"
 expect_line "$err" "seamtrackd exits \(clean\)" "clean exit logged"
 grep -Eq "FAULT|critical" "$err" && { fail "seam to its end: a fault or a critical line"; show_log "$err"; }
 [ -e "$sock" ] && fail "seam to its end: the control socket $sock is left behind"
@@ -25,7 +26,7 @@ grep -Eq "FAULT|critical" "$err" && { fail "seam to its end: a fault or a critic
 # (b) SIGTERM while welding: wait (ctl status) for TRACKING with the arc on, then SIGTERM:
 # exit 0 within 3 s, the arc switched off by the stop, the socket removed.
 spawn "$work/term.log" --config "$cell" --scenario "$work/short.yaml" --start --log-level info
-if wait_status 'j["state"] == "TRACKING" and j["arc"] == "on" and j["job_running"] is True' 15; then
+if wait_status 'j["state"] == "TRACKING" and j["arc"] == "on" and j["job_running"] is True and j["weld"] is not None and j["weld"]["arc_off"] is False' 15; then
   t0=$(date +%s%N)
   kill -TERM "$pid"
   for _ in $(seq 60); do kill -0 "$pid" 2>/dev/null || break; sleep 0.05; done

@@ -87,6 +87,23 @@ TEST(PipelineClosedLoop, DefaultSpatialVGrooveModerateSpatter) {
   EXPECT_LT(r.orientation_error_deg.max, 3.0);
 }
 
+// The pipeline's own account of the weld (what the daemon's status and log say, without
+// ground truth) agrees with the truth: the arc on at the measured start, off at the measured
+// end, the welded length within 1 % of the true one.
+TEST(PipelineClosedLoop, TheMeasuredWeldAgreesWithTheTruth) {
+  const SimReport r = run(test::sim_cell(), scenario("v-groove-straight.yaml"));
+  expect_completed(r);
+  const runtime::WeldProgress& w = r.measured_weld;
+  std::printf("[ figures  ] measured weld: on %.3f mm from the path's start, off %.3f mm before its end, %.1f mm "
+              "welded (truth: %.1f mm, gaps %.2f / %.2f mm)\n",
+              w.start_gap_mm, w.end_gap_mm, w.welded_mm, r.weld->welded_mm, r.weld->start_gap_mm, r.weld->end_gap_mm);
+  EXPECT_TRUE(w.started);
+  EXPECT_TRUE(w.ended);
+  EXPECT_LE(std::abs(w.start_gap_mm), 0.5);
+  EXPECT_LE(w.end_gap_mm, 0.5);
+  EXPECT_NEAR(w.welded_mm, r.weld->welded_mm, 0.01 * r.weld->welded_mm);
+}
+
 TEST(PipelineClosedLoop, HeavySpatterAndFivePercentCorruptFrames) {
   // Spatter 1, reflections, holes, jumps, pixel noise 5, 5 % corrupt frames (the arc glare
   // stays moderate: see the scenario's comment).

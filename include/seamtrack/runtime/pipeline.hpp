@@ -462,6 +462,18 @@ struct PipelineMetrics {
   std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
 };
 
+/// Where the arc burned along the measured path (Pipeline::weld_progress(); the daemon's
+/// status "weld"): what a cell without ground truth can say about one weld.
+struct WeldProgress {
+  bool started = false;     // the arc has gone on
+  bool ended = false;       // ... and off again
+  double start_gap_mm = 0;  // from the path's first target (the measured start) to the tool when the arc went
+                            // on, along the path's travel direction there (negative: before it)
+  double end_gap_mm = 0;    // from the tool to the newest target along the path, when the arc went off
+                            // (0 at the measured end; after a fault: the measured path left, a lower bound)
+  double welded_mm = 0;     // the tool's travel with the arc on (in steps of at least 1 mm)
+};
+
 /// motion -> supervisor: the newest command sent, plain numbers (a seqlock slot).
 struct CommandSnapshot {
   double t_s = 0;
@@ -536,6 +548,8 @@ class Pipeline {
   std::vector<FlightRecord> flight_record() const;
   /// The newest valid seam point in the base frame (false: none yet).
   bool last_seam_point(Vec3& out) const noexcept;
+  /// Where the arc burned along the measured path so far (any thread; approximate while running).
+  WeldProgress weld_progress() const noexcept;
   /// Frame -> command processing time of the newest command that carried a new path point,
   /// and the largest so far (ms; 0 before the first). Any thread.
   double last_latency_ms() const noexcept;
@@ -606,6 +620,9 @@ class Pipeline {
   std::atomic<std::uint64_t> exposure_changes_{0}, exposure_errors_{0};  // capture thread
   std::atomic<double> exposure_want_s_{0};  // extraction -> capture (camera.auto_exposure)
   std::atomic<double> exposure_min_s_{0};   // capture thread
+  // WeldProgress, written by the motion thread.
+  std::atomic<bool> weld_started_{false}, weld_ended_{false};
+  std::atomic<double> weld_start_gap_mm_{0}, weld_end_gap_mm_{0}, welded_mm_{0};
   std::atomic<double> max_late_s_{0};
   // Health signals for the supervisor (each written by one thread).
   std::array<std::atomic<double>, static_cast<std::size_t>(WatchedThread::count)> beats_{};

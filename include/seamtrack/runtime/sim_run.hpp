@@ -79,6 +79,7 @@ struct SimReport {
   std::vector<std::string> faults;        // the faults' types (fault_records in the same order)
   std::vector<FaultRecord> fault_records;
   PipelineMetrics metrics;
+  WeldProgress measured_weld;  // the pipeline's own account (what the daemon's status says)
   // Checks on every command sent (all cycles, not only while tracking).
   bool commands_finite = true;
   double max_speed_mm_s = 0, max_angular_rad_s = 0;
