@@ -472,7 +472,15 @@ class Daemon {
   /// The job's state: its (current phase's) pipeline's; a multi-weld job between phases
   /// (waiting for a robot state to fly from) is MOVING, one that could not build a phase FAULT.
   PipelineState job_state() const {
-    if (const Pipeline* p = job_->current()) return p->state();
+    if (const Pipeline* p = job_->current()) {
+      const PipelineState s = p->state();
+      // A job's phase has finished but its runner has not taken that in yet (the main loop's
+      // next turn does): the job is not finished; status must not say FINISHED beside
+      // job_running true and the weld not yet counted.
+      if (s == PipelineState::finished && job_->runner && job_->runner->status() == JobRunner::Status::running)
+        return PipelineState::finishing;
+      return s;
+    }
     if (!job_->runner) return PipelineState::idle;
     switch (job_->runner->status()) {
       case JobRunner::Status::finished: return PipelineState::finished;
@@ -482,7 +490,13 @@ class Daemon {
     return PipelineState::moving;
   }
 
-  bool job_running() const { return job_ != nullptr && job_state() != PipelineState::fault; }
+  /// A job runs: not faulted and not finished (a seam that has finished, before the main
+  /// loop's next turn ends its job, is no longer running).
+  bool job_running() const {
+    if (job_ == nullptr) return false;
+    const PipelineState s = job_state();
+    return s != PipelineState::fault && s != PipelineState::finished;
+  }
 
   std::string state_name() const {
     if (job_) return to_string(job_state());
