@@ -679,9 +679,13 @@ void StripeRenderer::draw_spatter(const Vec2& gc, FrameTruth& truth) {
 // Composition: background + noise + glare + signal, clipped to 8 bits; clears sig_.
 
 void StripeRenderer::set_row_window(int first_row, int rows) noexcept {
+  if (rows <= 0) {
+    win_lo_ = 0;
+    win_hi_ = h_;
+    return;
+  }
   win_lo_ = std::clamp(first_row, 0, h_);
-  win_hi_ = rows <= 0 ? h_ : std::clamp(first_row + rows, win_lo_, h_);
-  if (rows <= 0) win_lo_ = 0;
+  win_hi_ = std::clamp(first_row + rows, win_lo_, h_);
 }
 
 void StripeRenderer::set_light_gain(double gain) noexcept {

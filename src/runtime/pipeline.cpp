@@ -341,7 +341,6 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     invalid_run_ = 0;
     last_valid_camera_ = m.camera_mm;
     last_long_camera_ = m.camera_mm;  // the stripe crosses the seam here, by definition
-    have_long_ = true;
     have_first_short_ = false;
     pauta_.push(m.point);
     return drain(out, proc_ns + (steady_ns() - t0));
@@ -381,14 +380,13 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   }
   ++invalid_run_;
   if (invalid_run_ >= end_invalid_frames_ && m.has_pose && (m.camera_mm - last_valid_camera_).norm() >= end_gap_mm_) {
-    end_at_plates_ = true;
-    return finish(out, proc_ns + (steady_ns() - t0));
+    return end(out, proc_ns + (steady_ns() - t0), true);
   }
   return 0;
 }
 
 bool PlannerStage::measured_end(SeamPoint& x) const noexcept {
-  if (kept_n_ < 2 || !have_long_ || !have_first_short_ || !(end_extend_max_mm_ > 0)) return false;
+  if (kept_n_ < 2 || !have_valid_ || !have_first_short_ || !(end_extend_max_mm_ > 0)) return false;
   auto at = [&](int back) -> const SeamPoint& {  // back = 0: the newest
     return kept_[static_cast<std::size_t>((kept_head_ - 1 - back + 2 * kKept) % kKept)];
   };
@@ -407,12 +405,15 @@ bool PlannerStage::measured_end(SeamPoint& x) const noexcept {
   if (!(d > 0.1)) return false;
   x = newest;
   x.p_mm = newest.p_mm + d * t;
-  x.camera_mm = newest.camera_mm + d * t;
   x.t_s = std::max(newest.t_s, first_short_t_s_);
   return x.p_mm.allFinite() && std::isfinite(x.t_s);
 }
 
 int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
+  return end(out, proc_ns, false);
+}
+
+int PlannerStage::end(SpscQueue<PathMsg>& out, std::int64_t proc_ns, bool to_measured_end) noexcept {
   if (ended_) return 0;
   const std::int64_t t0 = steady_ns();
   ended_ = true;
@@ -423,7 +424,7 @@ int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept
   // The plates' end: on from the path's last point to the measured end, with its posture
   // (over at most end_extend_max_mm), in steps of the down-sampling distance.
   SeamPoint end_point;
-  if (end_at_plates_ && have_emitted_ && measured_end(end_point)) {
+  if (to_measured_end && have_emitted_ && measured_end(end_point)) {
     const Vec3 delta = end_point.p_mm - last_emitted_.path.translation();
     const double len = delta.norm();
     const Vec3 x_axis = last_emitted_.path.rotation().col(0);
@@ -961,14 +962,13 @@ void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
       const double want = exposure_want_s_.load(std::memory_order_acquire);
       if (want != exposure_set_s) {  // a new request (a refused one waits for the next request)
         if (camera_.set_exposure(want)) {
-          exposure_set_s = want;
           exposure_changes_.fetch_add(1, std::memory_order_relaxed);
           if (want < exposure_min_s_.load(std::memory_order_relaxed))
             exposure_min_s_.store(want, std::memory_order_relaxed);
         } else {
           exposure_errors_.fetch_add(1, std::memory_order_relaxed);
-          exposure_set_s = want;  // not retried until the next request: never once per frame
         }
+        exposure_set_s = want;  // a refused value is not tried again: never once per frame
       }
     }
     const double now = clock_.now_s();

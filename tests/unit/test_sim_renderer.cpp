@@ -590,8 +590,8 @@ TEST(SimRenderer, LightScalesWithTheExposureBeforeTheClip) {
   r.set_light_gain(0.25);
   EXPECT_DOUBLE_EQ(r.light_gain(), 0.25);
   r.render(sc.stripe, sc.base_T_camera, 5, c, truth);
-  // Unsaturated pixels scale by the gain (within the 8-bit rounding); saturated ones come out
-  // of the clip: at a quarter of the light nothing reaches 255 but spatter-free glare peaks.
+  // Unsaturated pixels scale by the gain (within the 8-bit rounding); most saturated ones
+  // come out of the clip (only the glare's brightest centre stays at 255).
   int checked = 0, saturated_before = 0, saturated_after = 0;
   for (int y = 0; y < sensor.height; y += 7) {
     for (int x = 0; x < sensor.width; x += 7) {

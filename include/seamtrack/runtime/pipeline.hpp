@@ -332,18 +332,20 @@ class PlannerStage {
   /// At the plates' end (finish from process()): the seam point where the stripe vanished,
   /// on the path's tangent from its newest point (false: no such point, or not past it).
   bool measured_end(SeamPoint& x) const noexcept;
+  /// finish(); to_measured_end (the plates' end, from process()): the path goes on to
+  /// measured_end() first.
+  int end(SpscQueue<PathMsg>& out, std::int64_t proc_ns, bool to_measured_end) noexcept;
   double end_extend_max_mm_;
   double downsample_mm_;
   PathPoint last_emitted_;      // the newest path point sent
   bool have_emitted_ = false;
-  bool end_at_plates_ = false;  // finish() came from the plates' end: extend to the measured end
   // The newest seam points Pauta kept (ring): the path's tangent at its end.
   static constexpr int kKept = 32;
   std::array<SeamPoint, kKept> kept_{};
   int kept_n_ = 0, kept_head_ = 0;
   Vec3 last_long_camera_ = Vec3::Zero(), first_short_camera_ = Vec3::Zero();
   double first_short_t_s_ = 0;
-  bool have_long_ = false, have_first_short_ = false;
+  bool have_first_short_ = false;  // last_long_camera_ is set with the first valid frame
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
   int invalid_all_ = 0;        // invalid frames in a row with a full stripe
   double stripe_px_ = 0;       // running mean of the stripe length of valid frames
