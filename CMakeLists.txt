@@ -103,7 +103,8 @@ else()
   set(SEAMTRACK_LOCATE_SUMMARY "off (Open3D not found: apt install libopen3d-dev)")
 endif()
 
-# ---- runtime: logging and (later) the real-time pipeline; threads and I/O live here ----
+# ---- runtime: the real-time pipeline, the supervisor, the daemon and the job runner on the HAL's
+# interfaces; the factory (backends.cpp) picks the backends by name. Threads and I/O live here ----
 file(GLOB_RECURSE SEAMTRACK_RUNTIME_SOURCES CONFIGURE_DEPENDS src/runtime/*.cpp)
 add_library(seamtrack_runtime STATIC ${SEAMTRACK_RUNTIME_SOURCES})
 target_link_libraries(seamtrack_runtime PUBLIC seamtrack_config seamtrack_extract seamtrack_hal_sim seamtrack_hal spdlog::spdlog fmt::fmt Threads::Threads
@@ -128,12 +129,18 @@ foreach(b IN ITEMS aravis v4l2 tcp modbus socketcan)
   endif()
 endforeach()
 
+# ---- simrun: the drivers that run the simulated cell against the pipeline in lockstep and
+# measure it against the simulator's truth (`seamtrack sim`, the closed-loop tests) ----
+file(GLOB_RECURSE SEAMTRACK_SIMRUN_SOURCES CONFIGURE_DEPENDS src/simrun/*.cpp)
+add_library(seamtrack_simrun STATIC ${SEAMTRACK_SIMRUN_SOURCES})
+target_link_libraries(seamtrack_simrun PUBLIC seamtrack_runtime seamtrack_hal_sim PRIVATE seamtrack_warnings)
+
 # ---- programs ----
 add_executable(seamtrackd src/programs/seamtrackd.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
-target_link_libraries(seamtrack PRIVATE seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_recon seamtrack_recon_sim seamtrack_job ${OpenCV_LIBS} CLI11::CLI11
+target_link_libraries(seamtrack PRIVATE seamtrack_simrun seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_recon seamtrack_recon_sim seamtrack_job ${OpenCV_LIBS} CLI11::CLI11
                       nlohmann_json::nlohmann_json seamtrack_warnings)
 # Both programs localise workpieces when Open3D is there (seamtrackd --job, seamtrack locate).
 foreach(prog seamtrackd seamtrack)

@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 function(seamtrack_unit_executable target)
   add_executable(${target} ${ARGN})
-  target_link_libraries(${target} PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
+  target_link_libraries(${target} PRIVATE seamtrack_simrun seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
                         ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
   target_compile_definitions(${target} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -76,7 +76,7 @@ if(SEAMTRACK_BUILD_BENCHMARKS)
   file(GLOB SEAMTRACK_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
   if(SEAMTRACK_BENCH_SOURCES)
     add_executable(seamtrack_bench ${SEAMTRACK_BENCH_SOURCES})
-    target_link_libraries(seamtrack_bench PRIVATE seamtrack_runtime seamtrack_config $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
+    target_link_libraries(seamtrack_bench PRIVATE seamtrack_simrun seamtrack_runtime seamtrack_config $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_core ${OpenCV_LIBS}
                           benchmark::benchmark benchmark::benchmark_main)
     set_target_properties(seamtrack_bench PROPERTIES OUTPUT_NAME seamtrack-bench)
     # OpenCV contrib's KCF tracker, benchmarked as the ROI-tracking alternative (MULTI §3.1.1).
@@ -95,7 +95,7 @@ endif()
 file(GLOB SEAMTRACK_ALLOC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/alloc/*.cpp)
 if(SEAMTRACK_ALLOC_TEST_SOURCES AND NOT SEAMTRACK_SANITIZE)
   add_executable(seamtrack_alloc_tests ${SEAMTRACK_ALLOC_TEST_SOURCES})
-  target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
+  target_link_libraries(seamtrack_alloc_tests PRIVATE seamtrack_simrun seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim>
                         seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core ${OpenCV_LIBS} GTest::gtest GTest::gtest_main seamtrack_warnings)
   target_compile_definitions(seamtrack_alloc_tests PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_include_directories(seamtrack_alloc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)

@@ -229,19 +229,13 @@ SimCell::~SimCell() = default;
 
 hal::Camera& SimCell::camera() { return *camera_; }
 
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
-  if (!std::isfinite(standoff_mm)) return std::nullopt;
-  const LaserPlane p = plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
-  return p.line_parameter(Vec3(0, 0, standoff_mm), Vec3::UnitX());
-}
-
 Transform SimCell::start_pose() const {
   // Where an integrator teaches the start: on the seam's normal at the working pitch (the
   // torch's stand-off, tracking.pitch_mm) above the seam at start_s_mm, then the scenario's
   // offset. By default the torch stands before the seam, on its start tangent's continuation,
   // far enough back that the camera sees the start kStartMarginMm before the torch gets there.
   const double s0 = scenario_.robot.start_s_mm.value_or(
-      -(std::max(0.0, laser_look_ahead_mm(cell_, cell_.tracking.pitch_mm).value_or(0.0)) + kStartMarginMm));
+      -(std::max(0.0, config::laser_look_ahead_mm(cell_, cell_.tracking.pitch_mm).value_or(0.0)) + kStartMarginMm));
   Transform p = workpiece_.tool_pose_on_seam(s0);
   p.translation() -= cell_.tracking.pitch_mm * p.linear().col(2);
   p.translation() += scenario_.robot.start_offset_mm;

@@ -920,4 +920,10 @@ std::string summary(const CellConfig& c) {
   return s;
 }
 
+std::optional<double> laser_look_ahead_mm(const CellConfig& cell, double standoff_mm) {
+  if (!std::isfinite(standoff_mm)) return std::nullopt;
+  const LaserPlane p = plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
+  return p.line_parameter(Vec3(0, 0, standoff_mm), Vec3::UnitX());
+}
+
 }  // namespace seamtrack::config

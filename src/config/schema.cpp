@@ -63,7 +63,8 @@ Schema build_schema() {
   t.choice("camera.trigger", names_of(all_trigger_modes),
            "free_run: the camera paces itself; hardware: one frame per pulse on its trigger input.")
       .def("free_run");
-  t.integer("camera.buffer_count", "", 2, 256, "Frame buffers allocated at start-up.").def("8");
+  t.integer("camera.buffer_count", "", 2, 256,
+            "Frame buffers allocated at start-up: buffer_count / frame_rate_hz seconds of frames the extraction may fall behind by before a frame is dropped (8 ms at 1000 Hz; 32 there, docs/benchmarks.md).").def("8");
   t.map("camera.sim", "Settings of the simulated camera.").def_note("defaults");
   t.number("camera.sim.stripe_width_px", "px", 0.5, 100,
            "Width (FWHM) of the rendered laser stripe.")

@@ -48,4 +48,13 @@ Triangulated SensorModel::pixel_to_base(const Vec2& uv, const Transform& base_T_
   return r;
 }
 
+LaserPlane plane_in_base(const LaserPlane& plane_camera, const Transform& base_T_camera) {
+  LaserPlane p;
+  p.normal = base_T_camera.linear() * plane_camera.normal;
+  const double nrm = p.normal.norm();
+  p.normal /= nrm;
+  p.d_mm = plane_camera.d_mm / nrm - p.normal.dot(base_T_camera.translation());
+  return p;
+}
+
 }  // namespace seamtrack

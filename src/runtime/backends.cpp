@@ -55,6 +55,7 @@ Backends create_sim(const config::CellConfig& cell, Clock& clock, std::string& e
   b.camera = &sc->camera();
   b.robot = &sc->robot();
   b.welder = &sc->welder();
+  b.stall_hook = sc->faults().stall_hook();
   b.owner = sc;
   return b;
 }
@@ -156,6 +157,24 @@ Backends create_real(const config::CellConfig& cell, Clock& clock, std::string& 
 Backends create_backends(const config::CellConfig& cell, Clock& clock, std::string& error) {
   if (cell.camera.backend == config::CameraBackend::sim) return create_sim(cell, clock, error);
   return create_real(cell, clock, error);
+}
+
+bool check_backends(const config::CellConfig& cell, std::string& error) {
+  if (cell.camera.backend != config::CameraBackend::sim || !cell.camera.sim || cell.camera.sim->scenario.empty())
+    return true;
+  const std::string& path = cell.camera.sim->scenario;
+  const sim::ScenarioLoad sl = sim::load_scenario(path);
+  if (!sl.ok()) {
+    error = "camera.sim.scenario: " + path + " does not load" +
+            (sl.errors.empty() ? std::string() : ": " + sl.errors.front().to_string());
+    return false;
+  }
+  if (sl.scenario->workpiece.joint != cell.joint.type) {
+    error = std::string("joint.type is '") + config::to_string(cell.joint.type) + "' but the scenario " + path +
+            " welds a '" + config::to_string(sl.scenario->workpiece.joint) + "' joint";
+    return false;
+  }
+  return true;
 }
 
 std::unique_ptr<Camera> create_camera(const config::CellConfig& cell, Clock& clock, std::string& error) {

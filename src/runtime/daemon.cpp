@@ -4,8 +4,6 @@
 #include "seamtrack/runtime/control_socket.hpp"
 #include "seamtrack/runtime/extraction.hpp"
 #include "seamtrack/runtime/pipeline.hpp"
-#include "seamtrack/sim/scenario.hpp"
-#include "seamtrack/sim/sim_cell.hpp"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -14,6 +12,7 @@
 #include <systemd/sd-daemon.h>
 #endif
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -22,6 +21,7 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <vector>
 
 namespace seamtrack::runtime {
 namespace {
@@ -188,19 +188,10 @@ class Daemon {
       if (!cell.camera.sim) cell.camera.sim = config::SimCameraConfig{};
       cell.camera.sim->scenario = opt_.scenario;
     }
-    // The simulated workpiece must be the joint the cell is set up for.
-    if (cell.camera.backend == config::CameraBackend::sim && cell.camera.sim && !cell.camera.sim->scenario.empty()) {
-      const sim::ScenarioLoad sl = sim::load_scenario(cell.camera.sim->scenario);
-      if (!sl.ok()) {
-        spdlog::error("camera.sim.scenario: {} does not load{}", cell.camera.sim->scenario,
-                      sl.errors.empty() ? "" : ": " + sl.errors.front().to_string());
-        return false;
-      }
-      if (sl.scenario->workpiece.joint != cell.joint.type) {
-        spdlog::error("joint.type is '{}' but the scenario {} welds a '{}' joint", config::to_string(cell.joint.type),
-                      cell.camera.sim->scenario, config::to_string(sl.scenario->workpiece.joint));
-        return false;
-      }
+    // A simulated cell: its scenario must load and be the joint the cell is set up for.
+    if (std::string err; !hal::check_backends(cell, err)) {
+      spdlog::error("{}", err);
+      return false;
     }
     return true;
   }
@@ -227,10 +218,7 @@ class Daemon {
       return false;
     }
     // The simulated cell's scripted thread_stall faults (the fault matrix, the watchdog test).
-    std::function<double(int, double)> stall;
-    if (cell_.camera.backend == config::CameraBackend::sim && job->dev.owner) {
-      stall = static_cast<const sim::SimCell*>(job->dev.owner.get())->faults().stall_hook();
-    }
+    const std::function<double(int, double)> stall = d.stall_hook;
     if (opt_.job) {
       JobRunnerConfig rc = opt_.job->runner;
       rc.tweak = [stall, user = rc.tweak](PipelineConfig& pc) {
@@ -318,6 +306,30 @@ class Daemon {
     }
   }
 
+  /// The frame -> command processing time (the stages' own time for the frames that reached a
+  /// command, not the waits in the queues or for the next control cycle) and each thread's
+  /// CPU time per frame grabbed: after the pipeline's stop (docs/benchmarks.md).
+  static void log_processing(const Pipeline& p, const PipelineMetrics& m) {
+    std::vector<std::int64_t> lat = p.latency_samples_ns();
+    if (!lat.empty()) {
+      std::sort(lat.begin(), lat.end());
+      auto at = [&lat](double q) {
+        const auto i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(lat.size())));
+        return static_cast<double>(lat[std::min(lat.size() - 1, std::max<std::size_t>(i, 1) - 1)]) * 1e-6;
+      };
+      spdlog::info("frame -> command: p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms over {} frames", at(0.5), at(0.99),
+                   static_cast<double>(lat.back()) * 1e-6, lat.size());
+    }
+    if (m.frames > 0) {
+      const double f = static_cast<double>(m.frames);
+      const auto& c = m.thread_cpu_s;
+      spdlog::info("CPU per frame: capture {:.1f} us, extraction {:.1f} us, planner {:.1f} us, motion {:.1f} us, "
+                   "supervisor {:.1f} us; {} frames dropped (pool {}, seam queue {}, path queue {})",
+                   c[0] / f * 1e6, c[1] / f * 1e6, c[2] / f * 1e6, c[3] / f * 1e6, c[4] / f * 1e6, m.queue_drops(),
+                   m.pool_exhausted, m.seam_queue_drops, m.path_queue_drops);
+    }
+  }
+
   /// Stops the job (arc off and robot stopped first, by the supervisor), joins its threads,
   /// logs the summary and closes the backends.
   void end_job(const char* why) {
@@ -338,6 +350,7 @@ class Daemon {
       spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
                    before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
                    t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
+      log_processing(p, m);
       const WeldProgress w = p.weld_progress();
       if (w.started)
         spdlog::info("weld: {:.1f} mm welded; the arc went on {:.2f} mm from the measured path's start and off {:.2f} mm "

@@ -1,13 +1,16 @@
 #include "seamtrack/runtime/job_runner.hpp"
 
-#include "seamtrack/runtime/job_sim.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
 namespace seamtrack::runtime {
+
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm) {
+  const double look_ahead = config::laser_look_ahead_mm(cell, standoff_mm).value_or(0.0);
+  return make_transform(posture, point - posture * Vec3(look_ahead, 0, standoff_mm));
+}
 
 const char* to_string(JobStep s) {
   switch (s) {
@@ -61,7 +64,7 @@ JobRunner::JobRunner(const config::CellConfig& cell, hal::Clock& clock, hal::Cam
     if (w.planned_end_mm && !(w.planned_end_mm->allFinite() && (*w.planned_end_mm - w.planned_start_mm).norm() > 1.0))
       throw std::invalid_argument(name + ": the planned end x1 is not finite or within 1 mm of the start x0");
   }
-  if (!laser_look_ahead_mm(cell_).has_value())
+  if (!config::laser_look_ahead_mm(cell_).has_value())
     throw std::invalid_argument("the laser plane does not cut the tool's X axis: no scan pose to put the laser on x0");
   if (!starter_) {
     starter_ = [](Pipeline& p) {

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <thread>
 #include <cmath>
 #include <optional>
@@ -752,6 +753,22 @@ class LockstepBinding final : public ThreadBinding {
   LockstepClock::Reservation r_;
   std::optional<ScopedParticipant> p_;
 };
+/// Stores the calling thread's CPU time (CLOCK_THREAD_CPUTIME_ID, a vDSO read) into `out`
+/// when it is destroyed: at the end of a pipeline thread's main function.
+class CpuTimeAtExit {
+ public:
+  explicit CpuTimeAtExit(std::atomic<double>& out) : out_(out) {}
+  ~CpuTimeAtExit() {
+    timespec ts{};
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0)
+      out_.store(static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9, std::memory_order_relaxed);
+  }
+  CpuTimeAtExit(const CpuTimeAtExit&) = delete;
+  CpuTimeAtExit& operator=(const CpuTimeAtExit&) = delete;
+
+ private:
+  std::atomic<double>& out_;
+};
 }  // namespace
 
 std::unique_ptr<ThreadBinding> FreeThreads::reserve(std::string_view) { return std::make_unique<NoBinding>(); }
@@ -946,6 +963,7 @@ void Pipeline::maybe_stall(int thread) noexcept {
 
 void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
+  const CpuTimeAtExit cpu(thread_cpu_s_[0]);
   setup_rt("st-capture", cfg_.cell.realtime.capture);
   FramePool::Handle h = 0;
   bool held = false;
@@ -1003,6 +1021,7 @@ void Pipeline::capture_main(std::unique_ptr<ThreadBinding> b) {
 
 void Pipeline::extraction_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
+  const CpuTimeAtExit cpu(thread_cpu_s_[1]);
   setup_rt("st-extract", cfg_.cell.realtime.extraction);
   PeriodicLoop loop(clock_, cfg_.extraction_poll_s);
   loop.start();
@@ -1029,6 +1048,7 @@ void Pipeline::extraction_main(std::unique_ptr<ThreadBinding> b) {
 
 void Pipeline::planner_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
+  const CpuTimeAtExit cpu(thread_cpu_s_[2]);
   setup_rt("st-planner", cfg_.cell.realtime.planner);
   PeriodicLoop loop(clock_, cfg_.planner_poll_s);
   loop.start();
@@ -1049,6 +1069,7 @@ void Pipeline::planner_main(std::unique_ptr<ThreadBinding> b) {
 
 void Pipeline::motion_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
+  const CpuTimeAtExit cpu(thread_cpu_s_[3]);
   setup_rt("st-motion", cfg_.cell.realtime.motion);
   PeriodicLoop loop(clock_, 1.0 / cfg_.law.control_rate_hz);
   loop.start();
@@ -1200,6 +1221,7 @@ void Pipeline::react(SafetyFault reason, double detected_s, std::int64_t detecte
 
 void Pipeline::supervisor_main(std::unique_ptr<ThreadBinding> b) {
   b->enter();
+  const CpuTimeAtExit cpu(thread_cpu_s_[4]);
   setup_rt("st-supervisor", cfg_.cell.realtime.supervisor);
   PeriodicLoop loop(clock_, cfg_.supervisor.period_s);
   loop.start();
@@ -1308,6 +1330,7 @@ PipelineMetrics Pipeline::metrics() const {
   m.exposure_changes = exposure_changes_.load(std::memory_order_relaxed);
   m.exposure_errors = exposure_errors_.load(std::memory_order_relaxed);
   m.exposure_min_s = exposure_min_s_.load(std::memory_order_relaxed);
+  for (std::size_t i = 0; i < m.thread_cpu_s.size(); ++i) m.thread_cpu_s[i] = thread_cpu_s_[i].load(std::memory_order_relaxed);
   return m;
 }
 

@@ -104,7 +104,7 @@ CenterLine make_line(Joint joint) {
   const Transform base_T_camera = base_T_tool * cal.tool_T_camera;
   const Transform cam_T_base = base_T_camera.inverse();
   sim::Stripe st;
-  wp.intersect(sim::plane_in_base(cal.laser_plane, base_T_camera), 150, st);
+  wp.intersect(plane_in_base(cal.laser_plane, base_T_camera), 150, st);
   const CameraModel cam = cal.camera_model();
   CenterLine line;
   line.width = kWidth;

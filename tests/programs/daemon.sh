@@ -19,6 +19,8 @@ expect_line "$err" "arc on \(the supervisor switched it on\)" "arc on while trac
 expect_line "$err" "the seam is finished: arc off" "arc off at the end"
 expect_line "$err" "FINISHED after [0-9.]+ s: [0-9]+ frames \([0-9]+ valid\)" "finished with counts"
 expect_line "$err" "weld: [0-9.]+ mm welded; the arc went on -?[0-9.]+ mm from the measured path's start and off [0-9.]+ mm before its measured end" "the weld's extent logged"
+expect_line "$err" "frame -> command: p50 [0-9.]+ ms, p99 [0-9.]+ ms, max [0-9.]+ ms over [0-9]+ frames" "the frame -> command processing time logged"
+expect_line "$err" "CPU per frame: capture [0-9.]+ us, extraction [0-9.]+ us, planner [0-9.]+ us, motion [0-9.]+ us, supervisor [0-9.]+ us; [0-9]+ frames dropped" "the CPU per frame logged"
 expect_line "$err" "seamtrackd exits \(clean\)" "clean exit logged"
 grep -Eq "FAULT|critical" "$err" && { fail "seam to its end: a fault or a critical line"; show_log "$err"; }
 [ -e "$sock" ] && fail "seam to its end: the control socket $sock is left behind"

@@ -177,7 +177,7 @@ struct Rig {
     Transform pose = cell->tool_pose_on_seam(s) * transform_from_xyzrpy({0, 0, -dz_mm, roll_deg * kDeg, 0, 0});
     cell->render_at(pose, frame, s + 50, img, truth);
     base_T_camera = pose * cfg.calibration.tool_T_camera;
-    cell->workpiece().intersect(sim::plane_in_base(cfg.calibration.laser_plane, base_T_camera), s + 50, stripe);
+    cell->workpiece().intersect(plane_in_base(cfg.calibration.laser_plane, base_T_camera), s + 50, stripe);
   }
   std::vector<double> reference(double margin = 8) const {
     return reference_columns(stripe, cfg.calibration.camera_model(), base_T_camera, img.width, margin);

@@ -139,7 +139,7 @@ Truth exact_line(const sim::Workpiece& wp, const Pose& pose, CenterLine& line) {
   const Transform base_T_camera = base_T_tool * cal.tool_T_camera;
   const Transform cam_T_base = base_T_camera.inverse();
   sim::Stripe st;
-  wp.intersect(sim::plane_in_base(cal.laser_plane, base_T_camera), pose.s + 50, st);
+  wp.intersect(plane_in_base(cal.laser_plane, base_T_camera), pose.s + 50, st);
   const CameraModel cam = cal.camera_model();
   blank_line(line, kWidth);
   std::vector<int> hits(at(kWidth), 0);

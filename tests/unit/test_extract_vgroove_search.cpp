@@ -6,7 +6,7 @@
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/core/posture.hpp"
 #include "seamtrack/extract/extractor.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/sim/random.hpp"
 #include "seamtrack/sim/scenario.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
@@ -394,9 +394,9 @@ TEST(ExtractVGrooveSearch, TiltedTorchFramesNeverFarOff) {
 // offset the pipeline now takes their own direction (0.033 / 0.130 mm).
 TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
   auto run = [](const char* name) {
-    runtime::SimReport rep;
+    simrun::SimReport rep;
     std::string err;
-    EXPECT_TRUE(runtime::run_sim(test::sim_cell(), scenario(name), {}, rep, err)) << err;
+    EXPECT_TRUE(simrun::run_sim(test::sim_cell(), scenario(name), {}, rep, err)) << err;
     std::printf("[ figures  ] %s: %s after %.2f s, %llu frames (%llu valid); tracking error mean %.4f max %.4f mm; "
                 "tracked %.1f of %.1f mm\n",
                 name, rep.state.c_str(), rep.sim_time_s, static_cast<unsigned long long>(rep.frames),
@@ -408,7 +408,7 @@ TEST(PipelineClosedLoopVGrooveSearch, NewScenariosFinishWithinTheBounds) {
   // tracked (72-82 % when the torch started on the seam's start, the arc on 50 mm later).
   for (const char* name : {"v-groove-spatial.yaml", "v-groove-spatial-bent.yaml", "v-groove-6mm.yaml",
                            "v-groove-hi-lo.yaml"}) {
-    const runtime::SimReport r = run(name);
+    const simrun::SimReport r = run(name);
     EXPECT_EQ(r.state, "FINISHED") << name;
     EXPECT_TRUE(r.faults.empty()) << name;
     EXPECT_GE(r.tracked_length_mm / r.seam_length_mm, 0.95) << name;

@@ -1,7 +1,7 @@
 // A multi-weld job in the simulated cell (issue 9): for each weld the start is searched from
 // where the localisation put it, tracked with the arc on to the end, and the arc is off for
 // the transit to the next weld.
-#include "seamtrack/runtime/job_sim.hpp"
+#include "seamtrack/simrun/job_sim.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 #include "sim_support.hpp"
@@ -14,6 +14,7 @@
 
 using namespace seamtrack;
 using namespace seamtrack::runtime;
+using namespace seamtrack::simrun;
 
 namespace {
 
@@ -38,7 +39,7 @@ SimJobWeld planned(const std::string& name, const sim::WorkpieceSpec& truth, con
 
 TEST(JobSim, TheLaserLooksAheadOfTheTorch) {
   const config::CellConfig cell = test::sim_cell();
-  const auto la = laser_look_ahead_mm(cell);
+  const auto la = config::laser_look_ahead_mm(cell);
   ASSERT_TRUE(la.has_value());
   EXPECT_NEAR(*la, 50, 1.0);  // config/sim-cell.yaml: the laser line 50 mm ahead
   const Mat3 r = rotation_from_rpy(std::numbers::pi, 0, 0.3);
@@ -46,11 +47,11 @@ TEST(JobSim, TheLaserLooksAheadOfTheTorch) {
   EXPECT_LT((p * Vec3(*la, 0, 0) - Vec3(400, 0, 200)).norm(), 1e-9);
   // Stood off 15 mm: the point is 15 mm along the tool's Z from the tool's X axis, in the
   // laser plane; the tool point is 15 mm from the seam line.
-  const auto la15 = laser_look_ahead_mm(cell, 15);
+  const auto la15 = config::laser_look_ahead_mm(cell, 15);
   ASSERT_TRUE(la15.has_value());
   const Transform q = scan_pose(cell, r, Vec3(400, 0, 200), 15);
   EXPECT_LT((q * Vec3(*la15, 0, 15) - Vec3(400, 0, 200)).norm(), 1e-9);
-  const LaserPlane lp = sim::plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
+  const LaserPlane lp = plane_in_base(cell.calibration.laser_plane, cell.calibration.tool_T_camera);
   EXPECT_NEAR(lp.normal.dot(Vec3(*la15, 0, 15)) + lp.d_mm, 0, 1e-9);
 }
 

@@ -2,7 +2,7 @@
 // the accuracy targets of issue 5, the joint types, torch angles, limits and faults. Test
 // names start with Pipeline so that tools/test's TSan pass runs them.
 #include "seamtrack/runtime/pipeline.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/sim/scenario.hpp"
 #include "test_support.hpp"
 
@@ -19,7 +19,7 @@ namespace seamtrack {
 namespace {
 
 using runtime::PipelineState;
-using runtime::SimReport;
+using simrun::SimReport;
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
@@ -29,10 +29,10 @@ sim::Scenario scenario(const std::string& name) {
   return r.scenario.value_or(sim::Scenario{});
 }
 
-SimReport run(const config::CellConfig& cell, const sim::Scenario& sc, const runtime::SimRunOptions& opt = {}) {
+SimReport run(const config::CellConfig& cell, const sim::Scenario& sc, const simrun::SimRunOptions& opt = {}) {
   SimReport rep;
   std::string err;
-  EXPECT_TRUE(runtime::run_sim(cell, sc, opt, rep, err)) << err;
+  EXPECT_TRUE(simrun::run_sim(cell, sc, opt, rep, err)) << err;
   EXPECT_TRUE(rep.watchdog_report.empty()) << rep.watchdog_report;
   return rep;
 }
@@ -309,7 +309,7 @@ TEST(PipelineFaults, CameraStallStopsTheArcAndTheTorch) {
   // The camera stalls for good at 8 s. The supervisor sees no frame for camera_timeout_ms
   // (Flag_cam): arc off, zero commands, FAULT camera_timeout (docs/safety.md; the whole fault
   // matrix is in test_safety.cpp).
-  runtime::SimRunOptions opt;
+  simrun::SimRunOptions opt;
   opt.keep_trace = true;
   sim::Scenario sc = scenario("v-groove-spatial.yaml");
   sc.robot.start_s_mm = 0;  // the torch on the seam's start: tracking with the arc on at 8 s

@@ -4,7 +4,7 @@
 // robot. Test names start with Pipeline so that tools/test's TSan pass runs them.
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/runtime/pipeline.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/sim/scenario.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 #include "test_support.hpp"
@@ -21,7 +21,7 @@ namespace seamtrack {
 namespace {
 
 using runtime::PipelineState;
-using runtime::SimReport;
+using simrun::SimReport;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
@@ -58,7 +58,7 @@ std::vector<Transform> transit_from(const Transform& p0) {
 
 SimReport fly(const config::CellConfig& cell, const sim::Scenario& sc, const std::vector<Transform>& wps,
                const std::function<void(runtime::PipelineConfig&)>& more = nullptr) {
-  runtime::SimRunOptions opt;
+  simrun::SimRunOptions opt;
   opt.keep_trace = true;
   opt.tweak = [&](runtime::PipelineConfig& pc) {
     pc.move_waypoints = wps;
@@ -67,7 +67,7 @@ SimReport fly(const config::CellConfig& cell, const sim::Scenario& sc, const std
   };
   SimReport rep;
   std::string err;
-  EXPECT_TRUE(runtime::run_sim(cell, sc, opt, rep, err)) << err;
+  EXPECT_TRUE(simrun::run_sim(cell, sc, opt, rep, err)) << err;
   EXPECT_TRUE(rep.watchdog_report.empty()) << rep.watchdog_report;
   return rep;
 }

@@ -7,7 +7,7 @@
 // Test names start with Pipeline so that tools/test's TSan pass could run them.
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/hal/factory.hpp"
-#include "seamtrack/runtime/job_sim.hpp"
+#include "seamtrack/simrun/job_sim.hpp"
 #include "seamtrack/runtime/lockstep_clock.hpp"
 #include "seamtrack/runtime/pipeline.hpp"
 #include "seamtrack/sim/scenario.hpp"
@@ -41,7 +41,7 @@ sim::Scenario straight() {
 /// The torch's start on the seam's line such that the laser cuts it `before_mm` before the
 /// seam's start (negative: past it).
 void laser_before_start(const config::CellConfig& cell, sim::Scenario& sc, double before_mm) {
-  const double look_ahead = runtime::laser_look_ahead_mm(cell, cell.tracking.pitch_mm).value_or(0.0);
+  const double look_ahead = config::laser_look_ahead_mm(cell, cell.tracking.pitch_mm).value_or(0.0);
   EXPECT_GT(look_ahead, 0);
   sc.robot.start_s_mm = -look_ahead - before_mm;
 }

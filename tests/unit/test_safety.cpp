@@ -4,7 +4,7 @@
 // Supervisor so that tools/test's TSan pass runs them.
 #include "seamtrack/hal/factory.hpp"
 #include "seamtrack/runtime/pipeline.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/runtime/supervisor.hpp"
 #include "seamtrack/sim/scenario.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
@@ -344,13 +344,13 @@ sim::Scenario spatial() {
   return sc;
 }
 
-runtime::SimReport run_with(const sim::Fault& f, double duration_s = 20) {
+simrun::SimReport run_with(const sim::Fault& f, double duration_s = 20) {
   sim::Scenario sc = spatial();
   sc.faults = {f};
   sc.duration_s = duration_s;
-  runtime::SimReport rep;
+  simrun::SimReport rep;
   std::string err;
-  EXPECT_TRUE(runtime::run_sim(test::sim_cell(), sc, {}, rep, err)) << err;
+  EXPECT_TRUE(simrun::run_sim(test::sim_cell(), sc, {}, rep, err)) << err;
   EXPECT_TRUE(rep.watchdog_report.empty()) << rep.watchdog_report;
   return rep;
 }
@@ -362,8 +362,8 @@ sim::Fault fault(sim::FaultType t, double at_s = 8.0) {
   return f;
 }
 
-void print(const char* what, const runtime::SimReport& r) {
-  const runtime::FaultRecord* f = r.fault_records.empty() ? nullptr : &r.fault_records.front();
+void print(const char* what, const simrun::SimReport& r) {
+  const simrun::FaultRecord* f = r.fault_records.empty() ? nullptr : &r.fault_records.front();
   std::printf("[ figures  ] %s: %s at %.3f s, fault %s (cause %s), detected after %.1f ms, arc-off command %.4f ms "
               "after detection (arc was %s), robot stopped %.0f ms later; arc burned %.2f s\n",
               what, r.state.c_str(), r.sim_time_s, f ? f->type.c_str() : "-", f ? f->cause.c_str() : "-",
@@ -375,11 +375,11 @@ void print(const char* what, const runtime::SimReport& r) {
 /// Every faulted run: FAULT with the named reason, the arc was on (tracking since ~6 s) and
 /// is off at the end, the arc-off command within 1 ms of detection, the robot stopped (zero
 /// commands, its own deceleration), every command within the limits.
-void expect_safe_fault(const runtime::SimReport& r, const std::string& type, double max_detect_ms) {
+void expect_safe_fault(const simrun::SimReport& r, const std::string& type, double max_detect_ms) {
   EXPECT_EQ(r.state, "FAULT");
   EXPECT_FALSE(r.completed);
   ASSERT_EQ(r.fault_records.size(), 1u);
-  const runtime::FaultRecord& f = r.fault_records[0];
+  const simrun::FaultRecord& f = r.fault_records[0];
   EXPECT_EQ(f.type, type);
   EXPECT_DOUBLE_EQ(f.at_s, 8.0);
   ASSERT_TRUE(f.detected_after_ms.has_value());
@@ -473,15 +473,15 @@ TEST(PipelineSafety, AWedgedSupervisorIsCaughtFromOutside) {
 TEST(PipelineSafety, TheStatesInOrderAndTheArcOnlyWhileTracking) {
   // A clean run: APPROACH (arc off) -> TRACKING (arc on) -> FINISHING -> FINISHED (arc off).
   sim::Scenario sc = spatial();
-  runtime::SimRunOptions opt;
+  simrun::SimRunOptions opt;
   opt.keep_trace = true;
-  runtime::SimReport r;
+  simrun::SimReport r;
   std::string err;
-  ASSERT_TRUE(runtime::run_sim(test::sim_cell(), sc, opt, r, err)) << err;
+  ASSERT_TRUE(simrun::run_sim(test::sim_cell(), sc, opt, r, err)) << err;
   ASSERT_EQ(r.state, "FINISHED");
   std::vector<runtime::PipelineState> seen;
   double tracking_from = -1;
-  for (const runtime::SimTraceRow& row : r.trace) {
+  for (const simrun::SimTraceRow& row : r.trace) {
     if (seen.empty() || seen.back() != row.state) seen.push_back(row.state);
     if (tracking_from < 0 && row.state == runtime::PipelineState::tracking) tracking_from = row.t_s;
   }
@@ -501,9 +501,9 @@ TEST(PipelineSafety, IdleBeforeStartAndACleanStopSwitchesTheArcOff) {
   sim::Scenario sc = spatial();
   sc.faults.clear();
   sc.duration_s = 9;  // mid-weld: tracking since ~6 s
-  runtime::SimReport r;
+  simrun::SimReport r;
   std::string err;
-  ASSERT_TRUE(runtime::run_sim(test::sim_cell(), sc, {}, r, err)) << err;
+  ASSERT_TRUE(simrun::run_sim(test::sim_cell(), sc, {}, r, err)) << err;
   EXPECT_EQ(r.state, "TRACKING");
   ASSERT_EQ(r.faults.size(), 1u);
   EXPECT_EQ(r.faults[0], "duration_exceeded");

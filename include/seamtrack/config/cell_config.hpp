@@ -397,6 +397,11 @@ LoadResult parse_cell_config(const std::string& yaml_text, const std::string& fi
 /// joint v_groove".
 std::string summary(const CellConfig& c);
 
+/// Where the laser line lies ahead of the tool point along the tool's X axis at `standoff_mm`
+/// below it (the tool's Z): the calibration's laser plane (through tool_T_camera) cut with
+/// that line; empty when the plane is parallel to it or standoff_mm is not finite.
+std::optional<double> laser_look_ahead_mm(const CellConfig& cell, double standoff_mm = 0);
+
 // ---------------------------------------------------------------------------------------
 // The keys the loader accepts.
 

@@ -26,6 +26,10 @@ struct LaserPlane {
   }
 };
 
+/// The laser plane given in the camera frame, expressed in another frame (base, tool):
+/// a_T_camera takes camera coordinates into it.
+LaserPlane plane_in_base(const LaserPlane& plane_camera, const Transform& base_T_camera);
+
 enum class TriangulationStatus {
   ok,
   undistort_failed,    // the pixel is outside the region where the distortion inverts

@@ -7,6 +7,7 @@
 #include "seamtrack/hal/robot.hpp"
 #include "seamtrack/hal/welder.hpp"
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -19,6 +20,9 @@ struct Backends {
   Robot* robot = nullptr;
   Welder* welder = nullptr;
   std::shared_ptr<void> owner;
+  /// The simulated cell's scripted thread stalls (PipelineConfig::stall_until: a thread's
+  /// index and the time, the time it stalls until); empty for real devices.
+  std::function<double(int, double)> stall_hook;
   explicit operator bool() const { return camera && robot && welder; }
 };
 
@@ -29,6 +33,11 @@ CameraSettings camera_settings(const config::CameraConfig& c);
 /// naming the backend and what is wrong (an unbuilt backend, a sim camera without a sim
 /// robot, a scenario that does not load, ...).
 Backends create_backends(const config::CellConfig& cell, Clock& clock, std::string& error);
+
+/// What can be checked of the backends before any is created (start-up, config reload): a
+/// simulated cell's scenario must load and weld the joint the cell is set up for
+/// (joint.type). False with `error` naming what is wrong; true for real devices.
+bool check_backends(const config::CellConfig& cell, std::string& error);
 
 /// Only the camera of a cell of real devices (camera.backend aravis or v4l2), without its
 /// robot and welder: for `seamtrack grab`. A sim camera rides on its simulated cell: use

@@ -81,6 +81,12 @@ struct JobRunnerConfig {
 /// it normal to the planned x1 - x0).
 void apply_weld_tracking(PipelineConfig& pc, const JobWeldPlan& w, double blend_mm);
 
+/// The scan pose: the tool at the start posture with the laser on `point` and the tool
+/// point standoff_mm off it along the posture's -Z (the weld's pitch: the wire tip never
+/// touches the plate), the laser's look-ahead (config::laser_look_ahead_mm) back along the
+/// posture's X.
+Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm = 0);
+
 enum class JobStep : std::uint8_t { move, search, to_start, track };
 const char* to_string(JobStep s);  // "move", "search", "to_start", "track"
 

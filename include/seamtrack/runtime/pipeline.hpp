@@ -461,6 +461,10 @@ struct PipelineMetrics {
   double control_max_late_s = 0;
   std::uint64_t exposure_changes = 0, exposure_errors = 0;  // camera.auto_exposure's set_exposure calls
   double exposure_min_s = 0;  // the shortest exposure set (camera.exposure_us when never changed)
+  /// CPU time each thread used (CLOCK_THREAD_CPUTIME_ID), in the order capture (the simulated
+  /// camera renders there), extraction, planner, motion, supervisor; set when the thread
+  /// ends, so complete after stop() (0 before).
+  std::array<double, 5> thread_cpu_s{};
   std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
 };
 
@@ -622,6 +626,7 @@ class Pipeline {
   std::atomic<std::uint64_t> exposure_changes_{0}, exposure_errors_{0};  // capture thread
   std::atomic<double> exposure_want_s_{0};  // extraction -> capture (camera.auto_exposure)
   std::atomic<double> exposure_min_s_{0};   // capture thread
+  std::array<std::atomic<double>, 5> thread_cpu_s_{};  // each thread, at its end
   // WeldProgress, written by the motion thread.
   std::atomic<bool> weld_started_{false}, weld_ended_{false};
   std::atomic<double> weld_start_gap_mm_{0}, weld_end_gap_mm_{0}, welded_mm_{0};

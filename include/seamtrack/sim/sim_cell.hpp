@@ -22,11 +22,6 @@ namespace seamtrack::sim {
 
 class SimCamera;
 
-/// Where the laser line lies ahead of the tool point along the tool's X axis at `standoff_mm`
-/// below it (the tool's Z): the plane of the cell's calibration cut with that line; empty when
-/// the plane is parallel to it.
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm = 0);
-
 class SimCell {
  public:
   /// Builds the cell; nullptr with `error` set when the scenario's workpiece cannot be built.

@@ -120,9 +120,6 @@ struct Stripe {
   }
 };
 
-/// The laser plane given in the camera frame, expressed in the base frame.
-LaserPlane plane_in_base(const LaserPlane& plane_camera, const Transform& base_T_camera);
-
 struct WorkpieceResult;
 
 class Workpiece {

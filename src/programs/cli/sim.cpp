@@ -2,7 +2,7 @@
 // and measures it against the simulator's ground truth (docs/pipeline.md).
 #include "cli.hpp"
 #include "sim_common.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -25,12 +25,12 @@ struct Args {
 
 double r4(double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; }
 
-bool write_trace(const std::string& file, const runtime::SimReport& r) {
+bool write_trace(const std::string& file, const simrun::SimReport& r) {
   std::ofstream out(file);
   if (!out) return false;
   out << "t_s,state,status,tracking,s_mm,error_mm,orientation_deg,tool_x_mm,tool_y_mm,tool_z_mm,"
          "truth_x_mm,truth_y_mm,truth_z_mm,speed_mm_s,angular_deg_s,buffer_points,lookahead_mm\n";
-  for (const runtime::SimTraceRow& row : r.trace) {
+  for (const simrun::SimTraceRow& row : r.trace) {
     out << fmt::format("{:.4f},{},{},{},{:.3f},{:.5f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{},{:.3f}\n",
                        row.t_s, runtime::to_string(row.state), to_string(row.status), row.evaluated ? 1 : 0, row.s_mm,
                        row.error_mm, row.orientation_deg, row.tool_mm.x(), row.tool_mm.y(), row.tool_mm.z(),
@@ -43,7 +43,7 @@ bool write_trace(const std::string& file, const runtime::SimReport& r) {
 
 /// Two panels: the seam, the true target curve and the torch path projected on the two base
 /// axes the seam spans most; the tracking error over the distance along the seam.
-bool write_plot(const std::string& file, const runtime::SimReport& r) {
+bool write_plot(const std::string& file, const simrun::SimReport& r) {
   std::ofstream out(file);
   if (!out) return false;
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
@@ -115,11 +115,11 @@ int run(const Args& a) {
   int code = 0;
   auto in = load_sim_inputs(a.config, a.scenario, code);
   if (!in) return kBadInput;
-  runtime::SimRunOptions opt;
+  simrun::SimRunOptions opt;
   opt.keep_trace = !a.trace.empty() || !a.plot.empty();
-  runtime::SimReport rep;
+  simrun::SimReport rep;
   std::string err;
-  if (!runtime::run_sim(in->cell, in->scenario, opt, rep, err)) {
+  if (!simrun::run_sim(in->cell, in->scenario, opt, rep, err)) {
     std::cerr << a.scenario << ": " << err << '\n';
     return kBadInput;
   }
@@ -142,7 +142,7 @@ int run(const Args& a) {
         rep.tracking_error_mm.mean, rep.tracking_error_mm.max, rep.tracking_error_mm.rmse,
         rep.orientation_error_deg.mean, rep.orientation_error_deg.max, rep.tracked_length_mm, rep.seam_length_mm,
         rep.latency_p50_ms, rep.latency_p99_ms);
-    for (const runtime::FaultRecord& f : rep.fault_records) {
+    for (const simrun::FaultRecord& f : rep.fault_records) {
       std::cout << "fault: " << f.type;
       if (!f.cause.empty()) std::cout << fmt::format(" (scripted {} at {:.3f} s)", f.cause, f.at_s);
       std::cout << fmt::format(" latched at {:.3f} s", f.detected_s);
@@ -182,7 +182,7 @@ int run(const Args& a) {
     l["frame_to_command_p99"] = r4(rep.latency_p99_ms);
     j["latency_ms"] = l;
     nlohmann::ordered_json faults = nlohmann::ordered_json::array();
-    for (const runtime::FaultRecord& f : rep.fault_records) {
+    for (const simrun::FaultRecord& f : rep.fault_records) {
       nlohmann::ordered_json fo;
       fo["type"] = f.type;
       fo["at_s"] = r4(f.at_s);

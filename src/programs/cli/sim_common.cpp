@@ -28,7 +28,7 @@ nlohmann::json vec(const Vec2& v) { return {v.x(), v.y()}; }
 nlohmann::json vec(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
 }  // namespace
 
-nlohmann::ordered_json weld_json(const std::optional<runtime::SimReport::Weld>& w) {
+nlohmann::ordered_json weld_json(const std::optional<simrun::SimReport::Weld>& w) {
   if (!w) return nullptr;
   auto r4 = [](double x) { return std::isfinite(x) ? std::round(x * 1e4) / 1e4 : 0.0; };
   nlohmann::ordered_json j;
@@ -38,7 +38,7 @@ nlohmann::ordered_json weld_json(const std::optional<runtime::SimReport::Weld>& 
   return j;
 }
 
-std::string weld_text(const std::optional<runtime::SimReport::Weld>& w) {
+std::string weld_text(const std::optional<simrun::SimReport::Weld>& w) {
   if (!w) return {};
   return fmt::format("weld: {:.1f} mm welded; the arc went on {:.2f} mm after the seam's start and off {:.2f} mm "
                      "before its end",

@@ -1,7 +1,7 @@
 #pragma once
 // Shared by the subcommands that run the simulated cell (render, sim).
 #include "seamtrack/config/cell_config.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/sim/renderer.hpp"
 #include "seamtrack/sim/scenario.hpp"
 
@@ -38,9 +38,9 @@ nlohmann::json truth_json(const sim::FrameTruth& t);
 
 /// `"weld"` of `seamtrack sim --json` and of each weld of `sim --job --json`: where the arc
 /// burned along the true seam ({start_gap_mm, end_gap_mm, welded_mm}; null: it never burned).
-nlohmann::ordered_json weld_json(const std::optional<runtime::SimReport::Weld>& w);
+nlohmann::ordered_json weld_json(const std::optional<simrun::SimReport::Weld>& w);
 /// The same as a sentence: "weld: 305.8 mm welded; the arc went on 0.58 mm after the seam's
 /// start and off 1.35 mm before its end" (empty when the arc never burned).
-std::string weld_text(const std::optional<runtime::SimReport::Weld>& w);
+std::string weld_text(const std::optional<simrun::SimReport::Weld>& w);
 
 }  // namespace seamtrack::cli

@@ -1,7 +1,7 @@
 // seamtrack sim --job: a multi-weld job in the simulated cell from an unknown placement
 // (issue 9): the workpiece put down at random, its RGB-D cloud synthesised (clutter, noise,
 // assembly variations), localised, and every weld searched, tracked and left with the arc
-// off (runtime/job_sim.hpp).
+// off (simrun/job_sim.hpp).
 #include "cli.hpp"
 #include "sim_common.hpp"
 
@@ -11,7 +11,7 @@
 #include "seamtrack/job/job.hpp"
 #include "seamtrack/locate/locate.hpp"
 #include "seamtrack/locate/synth.hpp"
-#include "seamtrack/runtime/job_sim.hpp"
+#include "seamtrack/simrun/job_sim.hpp"
 #include "../job_plan.hpp"
 
 #include <fmt/format.h>
@@ -127,10 +127,10 @@ int run_sim_job(const SimJobArgs& a) {
 
   const std::vector<locate::WeldInBase> planned = locate::welds_in_base(job, found);
   const std::vector<locate::WeldInBase> real = locate::welds_in_base(job, truth);
-  std::vector<runtime::SimJobWeld> welds;
+  std::vector<simrun::SimJobWeld> welds;
   for (std::size_t i = 0; i < planned.size() && (a.max_welds <= 0 || static_cast<int>(i) < a.max_welds); ++i) {
     const job::Weld& w = job.welds[i];
-    runtime::SimJobWeld sw;
+    simrun::SimJobWeld sw;
     static_cast<runtime::JobWeldPlan&>(sw) = programs::plan_weld(w, planned[i]);
     sw.truth.joint = w.joint;
     sw.truth.groove_angle_rad = 90 * kDeg;  // the simulator's fillet: plates square
@@ -138,7 +138,7 @@ int run_sim_job(const SimJobArgs& a) {
     sw.truth.up = -real[i].start_posture.col(2);  // out of the corner, toward the torch
     welds.push_back(sw);
   }
-  runtime::SimJobOptions opt;
+  simrun::SimJobOptions opt;
   opt.seed = a.seed;
   // Clearance between welds above the whole workpiece as localised: the top of the model's
   // bounding box along the CAD Z (the tallest stiffener), the CAD Z being the panel's up.
@@ -146,15 +146,15 @@ int run_sim_job(const SimJobArgs& a) {
   opt.transit.plane_point_mm = found.base_T_cad * Vec3(0, 0, hi.z());
   opt.transit.clearance_mm = 30;
   opt.imaging.pixel_noise = 2;
-  runtime::SimJobReport rep;
+  simrun::SimJobReport rep;
   std::string err;
-  if (!runtime::run_job_sim(cell, welds, opt, rep, err)) {
+  if (!simrun::run_job_sim(cell, welds, opt, rep, err)) {
     std::cerr << a.job << ": " << err << '\n';
     return kBadInput;
   }
 
   nlohmann::ordered_json jw = nlohmann::ordered_json::array();
-  for (const runtime::SimWeldReport& w : rep.welds) {
+  for (const simrun::SimWeldReport& w : rep.welds) {
     nlohmann::ordered_json o;
     o["name"] = w.name;
     o["search"] = to_string(w.search);
@@ -192,7 +192,7 @@ int run_sim_job(const SimJobArgs& a) {
     std::cout << fmt::format("localised in {:.2f} s: fitness {:.3f}, rmse {:.3f} mm; pose off by {:.3f} mm, {:.4f} deg\n",
                              found.seconds, found.fitness, found.rmse_mm, err_t.translation().norm(),
                              rotation_angle_between(Mat3::Identity(), err_t.linear()) / kDeg);
-    for (const runtime::SimWeldReport& w : rep.welds) {
+    for (const simrun::SimWeldReport& w : rep.welds) {
       std::cout << fmt::format("{}: start {} ({} frames), planned {:.2f} mm off, found {:.3f} mm off; {}, tracking "
                                "error mean {:.3f} max {:.3f} mm; arc {:.1f} s, {} at the end\n",
                                w.name, to_string(w.search), w.search_frames, w.planned_start_error_mm, w.start_error_mm,

@@ -49,7 +49,7 @@ ScanSimResult simulate_scan(const sim::Workpiece& wp, const SensorModel& sensor,
   const double t = wp.joint().thickness_mm;
   const bool lap = jt == config::JointType::lap;
   // Where the laser plane crosses the tool's x axis.
-  const LaserPlane plane_tool = sim::plane_in_base(sensor.plane(), sensor.tool_T_camera());
+  const LaserPlane plane_tool = plane_in_base(sensor.plane(), sensor.tool_T_camera());
   if (std::abs(plane_tool.normal.x()) < 0.3) {
     res.error = "scan simulation: the laser plane does not stand across the tool's x axis";
     return res;
@@ -103,7 +103,7 @@ ScanSimResult simulate_scan(const sim::Workpiece& wp, const SensorModel& sensor,
       const Transform base_T_tool = interpolate(A, B, frac);
       const Transform base_T_cam = base_T_tool * tool_T_cam;
       const Transform cam_T_base = base_T_cam.inverse();
-      const LaserPlane plane = sim::plane_in_base(sensor.plane(), base_T_cam);
+      const LaserPlane plane = plane_in_base(sensor.plane(), base_T_cam);
       const double s_hint = sa + frac * seg_len;
       wp.intersect(plane, s_hint, stripe);
       // Stripe points (lap: the sheet raised by the gap).

@@ -24,18 +24,18 @@
 #include "seamtrack/config/cell_config.hpp"
 #include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/runtime/job_runner.hpp"
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 #include "seamtrack/sim/scenario.hpp"
 
 #include <optional>
 #include <string>
 #include <vector>
 
-namespace seamtrack::runtime {
+namespace seamtrack::simrun {
 
 /// One weld: the plan the controller has (base frame; JobWeldPlan: planned x0, Gamma, B_R_t,
 /// torch angles, posture change) and the truth the simulator builds.
-struct SimJobWeld : JobWeldPlan {
+struct SimJobWeld : runtime::JobWeldPlan {
   sim::WorkpieceSpec truth;  // joint and the TRUE seam (base frame)
 };
 
@@ -96,15 +96,6 @@ struct SimJobReport {
   bool completed = false;  // every weld found and FINISHED, the arc off between and after
 };
 
-/// The scan pose: the tool at the start posture with the laser on `point` and the tool
-/// point standoff_mm off it along the posture's -Z (the weld's pitch: the wire tip never
-/// touches the plate), look-ahead back along the posture's X.
-Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm = 0);
-/// How far ahead of the tool point, along the tool's X, the laser plane cuts the line
-/// {y = 0, z = standoff_mm} of the tool frame (the tool's X axis at 0), from the
-/// calibration's laser plane and tool_T_camera. nullopt when it does not.
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm = 0);
-
 /// Flies `waypoints` from `from` with a WaypointMove on the cell's velocity law (its limits,
 /// speed options.transit_speed_mm_s) against a simulated robot (the cell's robot model), at
 /// the control rate, bounded in simulated time. The clearance is measured with options.transit.
@@ -116,4 +107,4 @@ TransitFlight fly_transit(const config::CellConfig& cell, const Transform& from,
 bool run_job_sim(const config::CellConfig& cell, const std::vector<SimJobWeld>& welds, const SimJobOptions& options,
                  SimJobReport& report, std::string& error);
 
-}  // namespace seamtrack::runtime
+}  // namespace seamtrack::simrun

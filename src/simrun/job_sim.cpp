@@ -1,4 +1,4 @@
-#include "seamtrack/runtime/job_sim.hpp"
+#include "seamtrack/simrun/job_sim.hpp"
 
 #include "seamtrack/core/waypoint_move.hpp"
 #include "seamtrack/extract/extractor.hpp"
@@ -14,16 +14,9 @@
 #include <memory>
 #include <span>
 
-namespace seamtrack::runtime {
+namespace seamtrack::simrun {
 
-std::optional<double> laser_look_ahead_mm(const config::CellConfig& cell, double standoff_mm) {
-  return sim::laser_look_ahead_mm(cell, standoff_mm);
-}
-
-Transform scan_pose(const config::CellConfig& cell, const Mat3& posture, const Vec3& point, double standoff_mm) {
-  const double look_ahead = laser_look_ahead_mm(cell, standoff_mm).value_or(0.0);
-  return make_transform(posture, point - posture * Vec3(look_ahead, 0, standoff_mm));
-}
+using namespace runtime;  // the pipeline this drives
 
 namespace {
 
@@ -35,7 +28,7 @@ double standoff_mm(const config::CellConfig& cell, const SimJobWeld& weld) {
 /// Where the laser line cuts the seam in the tool frame at the weld's standoff.
 Vec3 laser_point_in_tool(const config::CellConfig& cell, const SimJobWeld& weld) {
   const double h = standoff_mm(cell, weld);
-  return Vec3(laser_look_ahead_mm(cell, h).value_or(0.0), 0, h);
+  return Vec3(config::laser_look_ahead_mm(cell, h).value_or(0.0), 0, h);
 }
 
 struct SearchOutcome {
@@ -340,7 +333,7 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
     error = "the job has no welds";
     return false;
   }
-  const std::optional<double> look_ahead = laser_look_ahead_mm(cell_in);
+  const std::optional<double> look_ahead = config::laser_look_ahead_mm(cell_in);
   if (!look_ahead || *look_ahead <= 0) {
     error = "the laser plane does not cut the tool's X axis ahead of the torch: no look-ahead to scan with";
     return false;
@@ -436,4 +429,4 @@ bool run_job_sim(const config::CellConfig& cell_in, const std::vector<SimJobWeld
   return true;
 }
 
-}  // namespace seamtrack::runtime
+}  // namespace seamtrack::simrun

@@ -18,13 +18,13 @@
 #include <string>
 #include <vector>
 
-namespace seamtrack::runtime {
+namespace seamtrack::simrun {
 
 struct SimRunOptions {
   bool keep_trace = false;      // fill SimReport::trace (one row per control cycle)
   double watchdog_s = 20;       // wall seconds without simulated progress: abort the run
   /// Called on the pipeline's configuration before the pipeline is built (tests).
-  std::function<void(PipelineConfig&)> tweak;
+  std::function<void(runtime::PipelineConfig&)> tweak;
 };
 
 struct ErrorStats {
@@ -34,7 +34,7 @@ struct ErrorStats {
 
 struct SimTraceRow {
   double t_s = 0;
-  PipelineState state = PipelineState::idle;
+  runtime::PipelineState state = runtime::PipelineState::idle;
   MotionStatus status = MotionStatus::buffer_dry;
   bool evaluated = false;     // a tracking sample (counted in the error statistics)
   double s_mm = 0;            // arc length of the nearest true target
@@ -78,8 +78,8 @@ struct SimReport {
   std::uint64_t latency_samples = 0;
   std::vector<std::string> faults;        // the faults' types (fault_records in the same order)
   std::vector<FaultRecord> fault_records;
-  PipelineMetrics metrics;
-  WeldProgress measured_weld;  // the pipeline's own account (what the daemon's status says)
+  runtime::PipelineMetrics metrics;
+  runtime::WeldProgress measured_weld;  // the pipeline's own account (what the daemon's status says)
   // Checks on every command sent (all cycles, not only while tracking).
   bool commands_finite = true;
   double max_speed_mm_s = 0, max_angular_rad_s = 0;
@@ -118,4 +118,4 @@ struct SimReport {
 bool run_sim(const config::CellConfig& cell, const sim::Scenario& scenario, const SimRunOptions& options,
              SimReport& report, std::string& error);
 
-}  // namespace seamtrack::runtime
+}  // namespace seamtrack::simrun

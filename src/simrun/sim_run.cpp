@@ -1,4 +1,4 @@
-#include "seamtrack/runtime/sim_run.hpp"
+#include "seamtrack/simrun/sim_run.hpp"
 
 #include "seamtrack/core/job_motion.hpp"
 #include "seamtrack/core/posture.hpp"
@@ -15,7 +15,9 @@
 #include <limits>
 #include <thread>
 
-namespace seamtrack::runtime {
+namespace seamtrack::simrun {
+
+using namespace runtime;  // the pipeline this drives
 namespace {
 
 constexpr double kTruthStepMm = 0.1;
@@ -451,4 +453,4 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   return true;
 }
 
-}  // namespace seamtrack::runtime
+}  // namespace seamtrack::simrun
