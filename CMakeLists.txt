@@ -137,7 +137,7 @@ target_link_libraries(seamtrack_simrun PUBLIC seamtrack_runtime seamtrack_hal_si
 
 # ---- programs ----
 add_executable(seamtrackd src/programs/seamtrackd.cpp)
-target_link_libraries(seamtrackd PRIVATE seamtrack_runtime CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
+target_link_libraries(seamtrackd PRIVATE seamtrack_runtime seamtrack_job CLI11::CLI11 nlohmann_json::nlohmann_json seamtrack_warnings)
 file(GLOB SEAMTRACK_CLI_SOURCES CONFIGURE_DEPENDS src/programs/cli/*.cpp)
 add_executable(seamtrack src/programs/seamtrack.cpp ${SEAMTRACK_CLI_SOURCES})
 target_link_libraries(seamtrack PRIVATE seamtrack_simrun seamtrack_runtime seamtrack_hal_sim seamtrack_calib seamtrack_recon seamtrack_recon_sim seamtrack_job ${OpenCV_LIBS} CLI11::CLI11

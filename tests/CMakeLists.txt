@@ -4,7 +4,7 @@ include(GoogleTest)
 # Unit tests of the pure libraries and the config loader: one executable, every file in unit/.
 function(seamtrack_unit_executable target)
   add_executable(${target} ${ARGN})
-  target_link_libraries(${target} PRIVATE seamtrack_simrun seamtrack_runtime $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
+  target_link_libraries(${target} PRIVATE seamtrack_simrun seamtrack_runtime seamtrack_job $<TARGET_NAME_IF_EXISTS:seamtrack_hal_sim> seamtrack_hal seamtrack_config seamtrack_extract seamtrack_core
                         ${OpenCV_LIBS} GTest::gtest GTest::gtest_main GTest::gmock seamtrack_warnings)
   target_compile_definitions(${target} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -607,14 +607,8 @@ ScenarioLoad parse_scenario(const std::string& yaml_text, const std::string& fil
 }
 
 ScenarioLoad load_scenario(const std::string& path) {
-  config::FileText file = config::read_text_file(path, scenario_schema());
-  if (file.error) {
-    ScenarioLoad out;
-    out.unreadable = true;
-    out.errors.push_back(std::move(*file.error));
-    return out;
-  }
-  return parse_scenario(file.text, path);
+  return config::load_text_file<ScenarioLoad>(path, scenario_schema(),
+                                              [&](const std::string& text) { return parse_scenario(text, path); });
 }
 
 }  // namespace seamtrack::sim

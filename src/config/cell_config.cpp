@@ -897,14 +897,8 @@ LoadResult parse_cell_config(const std::string& yaml_text, const std::string& fi
 }
 
 LoadResult load_cell_config(const std::string& path) {
-  FileText file = read_text_file(path, cell_config_schema());
-  if (file.error) {
-    LoadResult result;
-    result.unreadable = true;
-    result.errors.push_back(std::move(*file.error));
-    return result;
-  }
-  return parse_cell_config(file.text, path);
+  return load_text_file<LoadResult>(path, cell_config_schema(),
+                                    [&](const std::string& text) { return parse_cell_config(text, path); });
 }
 
 std::string summary(const CellConfig& c) {

@@ -341,14 +341,9 @@ JobLoad parse_job(const std::string& yaml_text, const std::string& file_name,
 }
 
 JobLoad load_job(const std::string& path) {
-  config::FileText file = config::read_text_file(path, job_schema());
-  if (file.error) {
-    JobLoad out;
-    out.unreadable = true;
-    out.errors.push_back(std::move(*file.error));
-    return out;
-  }
-  return parse_job(file.text, path, std::filesystem::path(path).parent_path().string());
+  return config::load_text_file<JobLoad>(path, job_schema(), [&](const std::string& text) {
+    return parse_job(text, path, std::filesystem::path(path).parent_path().string());
+  });
 }
 
 }  // namespace seamtrack::job

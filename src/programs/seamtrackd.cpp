@@ -1,11 +1,14 @@
 // seamtrackd: the seam-tracking daemon of one welding cell.
 #include "seamtrack/config/cell_config.hpp"
+#include "seamtrack/job/taught_weld.hpp"
 #include "seamtrack/runtime/check_config.hpp"
 #include "seamtrack/runtime/daemon.hpp"
 #include "seamtrack/runtime/logging.hpp"
 #include "seamtrack/version.hpp"
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #if SEAMTRACK_HAVE_LOCATE
 #include "seamtrack/job/job.hpp"
@@ -101,6 +104,43 @@ bool localise_job(const JobArgs& a, seamtrack::runtime::DaemonJob& out) {
 }
 #endif
 
+/// --weld: one seam taught in the base frame, a job of one weld (no localisation).
+bool taught_weld_job(const std::string& path, const seamtrack::config::CellConfig& cell,
+                     seamtrack::runtime::DaemonJob& out) {
+  using namespace seamtrack;
+  const job::TaughtWeldLoad tl = job::load_taught_weld(path);
+  if (!tl.ok()) {
+    spdlog::error("--weld {}: not a valid taught weld:", path);
+    for (const auto& e : tl.errors) spdlog::error("  {}", e.to_string());
+    return false;
+  }
+  const job::TaughtWeld& w = *tl.weld;
+  if (w.joint && *w.joint != cell.joint.type) {
+    spdlog::error("--weld {}: the seam is a {} joint but the cell's joint.type is {}", path, config::to_string(*w.joint),
+                  config::to_string(cell.joint.type));
+    return false;
+  }
+  runtime::JobWeldPlan p;
+  p.name = w.name.empty() ? std::string("seam") : w.name;
+  p.joint = cell.joint.type;
+  p.planned_start_mm = w.start_mm;
+  p.planned_end_mm = w.end_mm;
+  p.scan_direction = w.direction;
+  p.start_posture = w.start_posture();
+  out.name = p.name;
+  out.welds = {p};
+  out.runner.search = w.search;
+  out.runner.transit.up = w.normal;
+  out.runner.transit.plane_point_mm = w.start_mm;
+  out.runner.transit.clearance_mm = w.clearance_mm;
+  spdlog::info("seam '{}' taught at [{:.2f}, {:.2f}, {:.2f}] mm along [{:.3f}, {:.3f}, {:.3f}], {}; start {}", p.name,
+               w.start_mm.x(), w.start_mm.y(), w.start_mm.z(), w.direction.x(), w.direction.y(), w.direction.z(),
+               w.end_mm ? fmt::format("ending at [{:.2f}, {:.2f}, {:.2f}] mm", w.end_mm->x(), w.end_mm->y(), w.end_mm->z())
+                        : std::string("to the plates' end"),
+               w.search ? "searched" : "as taught");
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -135,6 +175,12 @@ int main(int argc, char** argv) {
                  "With --job: the RGB-D camera's pose in the robot base, X,Y,Z,RX,RY,RZ (mm, deg)")
       ->needs(job_opt);
   app.add_option("--welds", job.max_welds, "With --job: only its first N welds (default all)")->needs(job_opt);
+  std::string weld_path;
+  app.add_option("--weld", weld_path,
+                 "One seam taught in the robot's base frame (YAML, docs/jobs.md \"A single seam\"): each start "
+                 "moves to its scan pose, searches its start and tracks it, arc on from the start to the end")
+      ->type_name("FILE")
+      ->excludes(job_opt);
   CLI11_PARSE(app, argc, argv);
 
   if (!check_path.empty()) return seamtrack::check_config(check_path, std::cout, std::cerr);
@@ -177,6 +223,14 @@ int main(int argc, char** argv) {
   sigemptyset(&hup.sa_mask);
   sigaction(SIGHUP, &hup, nullptr);
   run.config_path = config_path;
+  if (!weld_path.empty()) {
+    seamtrack::runtime::DaemonJob dj;
+    if (!taught_weld_job(weld_path, cfg, dj)) {
+      seamtrack::logging::shutdown();
+      return 1;
+    }
+    run.job = std::move(dj);
+  }
   if (!job.job.empty()) {
 #if SEAMTRACK_HAVE_LOCATE
     if (job.cloud.empty()) {

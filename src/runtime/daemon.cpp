@@ -283,6 +283,11 @@ class Daemon {
       spdlog::info("job: weld {}/{} {}: {} {} after {:.1f} s ({} frames, {} valid)", r.weld + 1,
                    j.runner->weld_count(), j.runner->weld(r.weld).name, to_string(r.step), to_string(r.state),
                    r.ended_s - r.started_s, r.metrics.frames, r.metrics.frames_valid);
+      if (r.step == JobStep::track && r.weld_progress.started)
+        spdlog::info("job: weld {}/{} {}: weld: {:.1f} mm welded; the arc went on {:.2f} mm from the measured path's "
+                     "start and off {:.2f} mm before its measured end",
+                     r.weld + 1, j.runner->weld_count(), j.runner->weld(r.weld).name, r.weld_progress.welded_mm,
+                     r.weld_progress.start_gap_mm, r.weld_progress.end_gap_mm);
     }
     if (!ph.empty() && ph.back().ended_s < 0 && j.logged_start != ph.size()) {
       const JobPhaseReport& r = ph.back();

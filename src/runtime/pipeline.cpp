@@ -143,6 +143,15 @@ bool ExtractionStage::lit_where_stripe_was(const GrayView& view, const extract::
   return 2 * missing >= stripe_sample_count_ && lit >= kBlindLitShare * missing;
 }
 
+std::optional<Vec3> ExtractionStage::expected_joint_mm(const LaserPlane& laser) const noexcept {
+  const std::optional<Vec3> t = joint_mm_.end_direction(3.0);
+  if (!t) return std::nullopt;
+  const Vec3& newest = joint_mm_.at(0);
+  const std::optional<double> u = laser.line_parameter(newest, *t);
+  if (!u || std::abs(*u) > kJointAheadMm) return std::nullopt;
+  return newest + *u * *t;
+}
+
 SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcept {
   const std::int64_t t0 = steady_ns();
   SeamMsg m;
@@ -160,12 +169,6 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
   }
   if (!r.valid) {
     m.blinded = lit_where_stripe_was(view, r.line);
-    if (have_seam_px_ && r.line != nullptr && r.line->width > 0) {
-      const extract::CenterLine& l = *r.line;
-      const int u0 = static_cast<int>(std::lround(last_seam_px_.x()));
-      for (int u = std::max(0, u0 - kSeamCols); u <= std::min(l.width - 1, u0 + kSeamCols) && !m.stripe_at_seam; ++u)
-        m.stripe_at_seam = l.ok(u) && std::abs(static_cast<double>(l.v[static_cast<std::size_t>(u)]) - last_seam_px_.y()) <= kSeamRows;
-    }
   } else if (r.line != nullptr && r.line->valid_count > 0) {
     // Remember where this stripe lies: kBlindSamples of its columns, evenly spread.
     const extract::CenterLine& l = *r.line;
@@ -178,12 +181,14 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
     }
     stripe_sample_count_ = n;
   }
+  bool new_seam_px = false;
   if (r.valid && r.seam_px.allFinite()) {
     // Where the stripe lies at the joint: a groove's bottom (its seam point Te_c is on the
     // line between the top edges, where no stripe is), the seam point otherwise.
     const Vec2* bottom = extractor_.joint() == extract::Joint::v_groove ? r.features.points.find("Te_b") : nullptr;
     last_seam_px_ = bottom != nullptr && bottom->allFinite() ? *bottom : r.seam_px;
     have_seam_px_ = true;
+    new_seam_px = true;
   }
   // Where this frame's stripe is, or the last good one was; a garbage frame says nothing.
   if (auto_exposure_) {
@@ -197,6 +202,28 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
     const Transform base_T_cam = *pose * sensor_.tool_T_camera();
     m.has_pose = true;
     m.camera_mm = base_T_cam.translation();
+    if (new_seam_px) {
+      // The joint's point in the base frame (the ring expected_joint_mm continues).
+      const Triangulated j = sensor_.pixel_to_camera(last_seam_px_);
+      if (j.ok() && j.p.allFinite()) {
+        m.joint_mm = base_T_cam * j.p;
+        m.has_joint = true;
+        joint_mm_.push(m.joint_mm, kJointSpacingMm);
+      }
+    } else if (!r.valid && have_seam_px_ && r.line != nullptr && r.line->width > 0) {
+      // Is the joint still under the laser line? The stripe near where the joint would be now
+      // (it moves in the image as the torch turns: the last frame's pixel drifts off it).
+      Vec2 c = last_seam_px_;
+      if (const std::optional<Vec3> x = expected_joint_mm(plane_in_base(sensor_.plane(), base_T_cam))) {
+        m.joint_mm = *x;
+        m.has_joint = true;
+        if (const std::optional<Vec2> px = sensor_.camera().project(base_T_cam.inverse() * *x)) c = *px;
+      }
+      const extract::CenterLine& l = *r.line;
+      const int u0 = static_cast<int>(std::lround(c.x()));
+      for (int u = std::max(0, u0 - kSeamCols); u <= std::min(l.width - 1, u0 + kSeamCols) && !m.stripe_at_seam; ++u)
+        m.stripe_at_seam = l.ok(u) && std::abs(static_cast<double>(l.v[static_cast<std::size_t>(u)]) - c.y()) <= kSeamRows;
+    }
     if (r.valid && r.has_3d && r.seam_cam_mm.allFinite()) {
       SeamPoint& p = m.point;
       p.t_s = frame.t_s;
@@ -278,16 +305,12 @@ PlannerStage::PlannerStage(const PipelineConfig& cfg)
 int PlannerStage::drain(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
   int n = 0;
   SeamPoint f;
-  while (pauta_.pop(f)) {
-    builder_.push(f);
-    kept_[static_cast<std::size_t>(kept_head_)] = f;
-    kept_head_ = (kept_head_ + 1) % kKept;
-    kept_n_ = std::min(kept_n_ + 1, kKept);
-  }
+  while (pauta_.pop(f)) builder_.push(f);
   PathPoint p;
   while (builder_.pop(p)) {
     last_emitted_ = p;
     have_emitted_ = true;
+    recent_.push(p.path.translation());
     PathMsg msg;
     msg.kind = PathMsg::kPoint;
     msg.point = p;
@@ -341,7 +364,10 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
     have_valid_ = true;
     invalid_run_ = 0;
     last_valid_camera_ = m.camera_mm;
-    last_long_camera_ = m.camera_mm;  // the stripe crosses the seam here, by definition
+    if (m.has_joint) {
+      last_long_joint_ = m.joint_mm;  // the stripe crosses the joint here, by definition
+      have_long_joint_ = true;
+    }
     have_first_short_ = false;
     pauta_.push(m.point);
     return drain(out, proc_ns + (steady_ns() - t0));
@@ -364,10 +390,13 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   // stripe still crossed the seam's pixel, and the first after it that did not.
   if (m.has_pose && !m.unreadable && !m.blinded) {
     if (m.stripe_at_seam) {
-      last_long_camera_ = m.camera_mm;
+      if (m.has_joint) {
+        last_long_joint_ = m.joint_mm;
+        have_long_joint_ = true;
+      }
       have_first_short_ = false;
-    } else if (!have_first_short_) {
-      first_short_camera_ = m.camera_mm;
+    } else if (!have_first_short_ && m.has_joint) {
+      first_short_joint_ = m.joint_mm;
       first_short_t_s_ = m.t_s;
       have_first_short_ = true;
     }
@@ -386,28 +415,30 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   return 0;
 }
 
-bool PlannerStage::measured_end(SeamPoint& x) const noexcept {
-  if (kept_n_ < 2 || !have_valid_ || !have_first_short_ || !(end_extend_max_mm_ > 0)) return false;
-  auto at = [&](int back) -> const SeamPoint& {  // back = 0: the newest
-    return kept_[static_cast<std::size_t>((kept_head_ - 1 - back + 2 * kKept) % kKept)];
-  };
-  const SeamPoint& newest = at(0);
-  if (!newest.has_camera) return false;
-  // The tangent over the last 3 mm or more of kept points (all of them if they span less).
-  int k = 1;
-  while (k + 1 < kept_n_ && (newest.p_mm - at(k).p_mm).norm() < 3.0) ++k;
-  const Vec3 chord = newest.p_mm - at(k).p_mm;
-  if (!(chord.norm() > 0.5) || !chord.allFinite()) return false;
-  const Vec3 t = chord.normalized();
-  // The laser line moves with the camera: where it left the joint, along the seam, is as far
-  // past the newest point as the camera was then past that point's camera position.
-  const Vec3 end_cam = 0.5 * (last_long_camera_ + first_short_camera_);
-  const double d = std::min((end_cam - newest.camera_mm).dot(t), end_extend_max_mm_);
+bool PlannerStage::measured_end(EndLine& c) const noexcept {
+  if (!have_valid_ || !have_long_joint_ || !have_first_short_ || !(end_extend_max_mm_ > 0)) return false;
+  // The tangent over the last 3 mm or more (all the points if they span less). A straight
+  // continuation: a bend fitted to the last 10 mm (and the posture turned with it) was worse
+  // on the bent V-groove (0.40 against 0.30 mm): the frames nearest the plates' end, half
+  // off them, bias the last points.
+  const std::optional<Vec3> dir = recent_.end_direction(3.0);
+  if (!dir) return false;
+  const Vec3& p0 = recent_.at(0);
+  const Vec3 a = *dir;
+  // The laser plane left the joint's line (a groove's bottom, the seam otherwise) between the
+  // last frame whose stripe crossed it and the first that did not. The plates' end there is
+  // taken square to the seam: the seam ends as far along it as that point. (Not the camera's
+  // travel: on a curved seam the camera, 50 mm back and turning with the torch, moves at an
+  // angle to the seam's end; and a groove's bottom leaves the tilted laser plane a
+  // plate-thickness-dependent distance from where its top does.)
+  const Vec3 left = 0.5 * (last_long_joint_ + first_short_joint_);
+  const double d = std::min((left - p0).dot(a), end_extend_max_mm_);
   if (!(d > 0.1)) return false;
-  x = newest;
-  x.p_mm = newest.p_mm + d * t;
-  x.t_s = std::max(newest.t_s, first_short_t_s_);
-  return x.p_mm.allFinite() && std::isfinite(x.t_s);
+  c.from = p0;
+  c.direction = a;
+  c.length_mm = d;
+  c.t_s = std::max(last_emitted_.t_s, first_short_t_s_);
+  return std::isfinite(c.t_s);
 }
 
 int PlannerStage::finish(SpscQueue<PathMsg>& out, std::int64_t proc_ns) noexcept {
@@ -422,25 +453,25 @@ int PlannerStage::end(SpscQueue<PathMsg>& out, std::int64_t proc_ns, bool to_mea
   int n = drain(out, proc_ns);
   builder_.flush();
   n += drain(out, proc_ns + (steady_ns() - t0));
-  // The plates' end: on from the path's last point to the measured end, with its posture
-  // (over at most end_extend_max_mm), in steps of the down-sampling distance.
-  SeamPoint end_point;
-  if (to_measured_end && have_emitted_ && measured_end(end_point)) {
-    const Vec3 delta = end_point.p_mm - last_emitted_.path.translation();
-    const double len = delta.norm();
+  // The plates' end: on from the path's last point to the measured end along its tangent,
+  // with its posture (over at most end_extend_max_mm), in steps of the down-sampling distance.
+  EndLine ec;
+  if (to_measured_end && have_emitted_ && measured_end(ec)) {
     const Vec3 x_axis = last_emitted_.path.rotation().col(0);
-    if (len > 0.1 && delta.dot(x_axis) > 0.5 * len) {
-      const int steps = std::max(1, static_cast<int>(std::ceil(len / std::max(0.1, downsample_mm_))));
+    if (ec.direction.dot(x_axis) > 0.5) {
+      const int steps = std::max(1, static_cast<int>(std::ceil(ec.length_mm / std::max(0.1, downsample_mm_))));
       const PathPoint from = last_emitted_;
       for (int i = 1; i <= steps; ++i) {
         const double u = static_cast<double>(i) / steps;
+        const double sd = u * ec.length_mm;
+        const Vec3 q = ec.from + sd * ec.direction;
         PathMsg msg;
         msg.kind = PathMsg::kPoint;
         msg.point = from;
-        msg.point.s_mm = from.s_mm + u * len;
-        msg.point.t_s = from.t_s + u * (end_point.t_s - from.t_s);
-        msg.point.path.translation() = from.path.translation() + u * delta;
-        msg.point.target.translation() = from.target.translation() + u * delta;
+        msg.point.s_mm = from.s_mm + sd;
+        msg.point.t_s = from.t_s + u * (ec.t_s - from.t_s);
+        msg.point.target.translation() = from.target.translation() + (q - from.path.translation());
+        msg.point.path.translation() = q;
         msg.proc_ns = proc_ns + (steady_ns() - t0);
         if (out.try_push(msg)) ++n;
       }

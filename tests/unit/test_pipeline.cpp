@@ -368,6 +368,8 @@ std::vector<runtime::SeamMsg> straight_seam() {
     m.camera_mm = m.point.p_mm + Vec3(-30, 0, 120);
     m.point.camera_mm = m.camera_mm;
     m.point.has_camera = true;
+    m.joint_mm = m.point.p_mm;  // a fillet: the stripe's point at the joint is the seam point
+    m.has_joint = true;
     out.push_back(m);
   }
   return out;
@@ -451,9 +453,11 @@ TEST(PipelinePlannerStage, TheWeldEndsOnItsEndPointNotAtThePlatesEnd) {
 // The plates' end (issue 21: the arc off where the torch reaches the measured end): the
 // extractor stops answering 4 mm before the plates end (the V-groove's top surface leaves the
 // stripe) while the stripe still crosses the seam's pixel, then it leaves it and vanishes.
-// The path goes on along its tangent to where it left (between the camera's last frame with
-// the stripe at the seam's pixel and its first without, SeamMsg::stripe_at_seam). Before, the path ended on the last valid point, 4 mm short:
-// the end gaps of 3.6-7 mm in `seamtrack sim`.
+// The path goes on along its tangent to where the laser plane left the joint: between
+// SeamMsg::joint_mm of the last frame with the stripe at the joint and of the first without
+// (SeamMsg::stripe_at_seam). Before issue 21's first fix the path ended on the last valid point, 4 mm
+// short (the end gaps of 3.6-7 mm in `seamtrack sim`); with the end taken from the camera's
+// travel, this test's camera (at an angle to the seam) put it 1.6 mm short.
 TEST(PipelinePlannerStage, AtThePlatesEndThePathReachesWhereTheStripeVanished) {
   auto run = [](double extend_max_mm, double& last_x) {
     runtime::PipelineConfig cfg = runtime::PipelineConfig::from_cell(test::sim_cell());
@@ -469,9 +473,13 @@ TEST(PipelinePlannerStage, AtThePlatesEndThePathReachesWhereTheStripeVanished) {
       m.t_s = 0.03 * k;
       m.valid = m.extracted = false;
       m.point = {};
-      m.camera_mm = Vec3(0.3 * k, 0, 0) + Vec3(-30, 0, 120);
+      // The camera, 30 mm back and turning with the torch on a curve, advances along the
+      // seam's end at 0.6 of the laser line's pace: its travel says nothing of where the line is.
+      m.camera_mm = Vec3(60 + 0.6 * 0.3 * (k - 200), 0.2 * (k - 200), 0) + Vec3(-30, 0, 120);
+      m.joint_mm = Vec3(0.3 * k, 0, 0);  // where the joint's line meets the frame's laser plane
+      m.has_joint = true;
       m.stripe_length_px = k <= 214 ? 800 : 40;
-      m.stripe_at_seam = k <= 214;  // the stripe crosses the last seam pixel until the end
+      m.stripe_at_seam = k <= 214;  // the stripe crosses the joint until the end
       frames.push_back(m);
     }
     int ends = 0;
@@ -491,12 +499,13 @@ TEST(PipelinePlannerStage, AtThePlatesEndThePathReachesWhereTheStripeVanished) {
   run(10, last_x);
   std::printf("[ planner ] plates' end at x = 64.35 mm: the path's last point at x = %.3f mm\n", last_x);
   EXPECT_NEAR(last_x, 64.35, 0.2);
-  run(2, last_x);  // the extension is bounded
-  EXPECT_NEAR(last_x, 62.0, 0.05);
-  run(0, last_x);  // off: the old behaviour, short of the last valid point (the path
-                   // builder's kept points are means of the points since the last one)
-  EXPECT_GT(last_x, 59.0);
-  EXPECT_LE(last_x, 60.0);
+  double off_x = 0;
+  run(0, off_x);  // off: the old behaviour, short of the last valid point (the path
+                  // builder's kept points are means of the points since the last one)
+  EXPECT_GT(off_x, 59.0);
+  EXPECT_LE(off_x, 60.0);
+  run(2, last_x);  // the extension is bounded: 2 mm on from the path's last point
+  EXPECT_NEAR(last_x, off_x + 2.0, 0.05);
 }
 
 // ---- the motion stage on its own ----

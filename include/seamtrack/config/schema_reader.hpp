@@ -52,6 +52,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <unordered_map>
 #include <unordered_set>
 #include <vector>
@@ -327,5 +328,19 @@ struct FileText {
   std::optional<ConfigError> error;  // set: unreadable
 };
 FileText read_text_file(const std::string& path, const Schema& schema);
+
+/// A loader's file: `parse(text)`, or a Load (with `unreadable` and `errors`) that says why
+/// the file cannot be read.
+template <class Load, class Parse>
+Load load_text_file(const std::string& path, const Schema& schema, Parse&& parse) {
+  FileText file = read_text_file(path, schema);
+  if (file.error) {
+    Load out;
+    out.unreadable = true;
+    out.errors.push_back(std::move(*file.error));
+    return out;
+  }
+  return parse(file.text);
+}
 
 }  // namespace seamtrack::config

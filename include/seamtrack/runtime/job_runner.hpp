@@ -100,6 +100,7 @@ struct JobPhaseReport {
   double started_s = 0, ended_s = -1;  // clock time
   PipelineMetrics metrics;
   std::optional<Vec3> found_start_mm;  // search: the start it found (base frame)
+  WeldProgress weld_progress;          // track: the arc along the measured path (once ended)
 };
 
 class JobRunner {

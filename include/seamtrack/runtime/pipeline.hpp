@@ -181,6 +181,11 @@ struct SeamMsg {
                                // a white-out, a torn transfer): not a stripe that has ended
   SeamPoint point;             // base frame (valid only)
   Vec3 camera_mm = Vec3::Zero();  // camera origin at t_s (has_pose)
+  /// Where the stripe lies at the joint, base frame (has_joint): a groove's bottom, the seam
+  /// point otherwise; triangulated in an extracted frame, and in one that is not, where the
+  /// joint's line (its last points continued straight) meets this frame's laser plane.
+  Vec3 joint_mm = Vec3::Zero();
+  bool has_joint = false;
   double stripe_length_px = 0;    // total length of the stripe's segments (valid or not)
   /// Not extracted, and lit where the last good stripe lay and this frame has none
   /// (ExtractionStage::lit_where_stripe_was): glare or a white-out hides the line, so a short
@@ -262,6 +267,42 @@ struct CycleSample {
   double lookahead_mm = 0;
 };
 
+/// The newest points of a line (base frame) in a fixed ring: where the line ends and which
+/// way it runs there. No allocation.
+template <int N>
+class PointRing {
+ public:
+  /// Adds p; with min_spacing_mm > 0, p replaces the newest point instead while it is closer
+  /// than that to the one before (so the ring spans millimetres, whatever the frame rate).
+  void push(const Vec3& p, double min_spacing_mm = 0) noexcept {
+    if (n_ >= 2 && min_spacing_mm > 0 && (p - at(1)).norm() < min_spacing_mm) {
+      pts_[index(0)] = p;
+      return;
+    }
+    pts_[static_cast<std::size_t>(head_)] = p;
+    head_ = (head_ + 1) % N;
+    n_ = n_ < N ? n_ + 1 : N;
+  }
+  int size() const noexcept { return n_; }
+  /// back = 0: the newest (size() > back).
+  const Vec3& at(int back) const noexcept { return pts_[index(back)]; }
+  /// The unit chord to the newest point from the first one span_mm or more behind it (the
+  /// oldest if none is); nullopt with fewer than two points or a chord under 0.5 mm.
+  std::optional<Vec3> end_direction(double span_mm) const noexcept {
+    if (n_ < 2) return std::nullopt;
+    int k = 1;
+    while (k + 1 < n_ && (at(0) - at(k)).norm() < span_mm) ++k;
+    const Vec3 chord = at(0) - at(k);
+    if (!(chord.norm() > 0.5) || !chord.allFinite()) return std::nullopt;
+    return chord.normalized();
+  }
+
+ private:
+  std::size_t index(int back) const noexcept { return static_cast<std::size_t>((head_ - 1 - back + 2 * N) % N); }
+  std::array<Vec3, static_cast<std::size_t>(N)> pts_{};
+  int head_ = 0, n_ = 0;
+};
+
 // ---------------------------------------------------------------------------------------
 // Stages (no threads; each is driven by its thread, or by a test / benchmark)
 
@@ -281,13 +322,21 @@ class ExtractionStage {
   static constexpr int kBlindGray = 230;       // "lit": this gray or more within kBlindRows
   static constexpr int kBlindRows = 4;         // rows either side of the sampled point
   static constexpr double kBlindLitShare = 0.9;
-  static constexpr int kSeamCols = 8;          // SeamMsg::stripe_at_seam: columns either side
-  static constexpr int kSeamRows = 20;         // and rows from the last seam pixel
+  static constexpr int kSeamCols = 3;          // SeamMsg::stripe_at_seam: columns either side
+  static constexpr int kSeamRows = 20;         // and rows from where the joint is expected
+  static constexpr int kJointPoints = 32;      // the joint's last points kept (base frame),
+  static constexpr double kJointSpacingMm = 0.25;  // this far apart (8 mm of joint)
 
  private:
   /// Whether the frame is lit where the last good stripe was and `line` (this frame's, may
   /// be null) has none: at least half of the samples missing, kBlindLitShare of those lit.
   bool lit_where_stripe_was(const GrayView& view, const extract::CenterLine* line) const noexcept;
+  /// Where the joint would be under this frame's laser plane (base frame): the line of the
+  /// joint's last points (the chord over their last 3 mm) continued to the plane; nullopt with
+  /// fewer than two points, or when the continuation meets the plane more than kJointAheadMm
+  /// away.
+  std::optional<Vec3> expected_joint_mm(const LaserPlane& laser) const noexcept;
+  static constexpr double kJointAheadMm = 30;
 
   SensorModel sensor_;
   extract::Extractor extractor_;
@@ -298,6 +347,9 @@ class ExtractionStage {
   int stripe_sample_count_ = 0;
   Vec2 last_seam_px_ = Vec2::Zero();  // the last extracted frame's seam pixel
   bool have_seam_px_ = false;
+  // Where the stripe lay at the joint (a groove's bottom, the seam point otherwise) in the
+  // last extracted frames with a pose, base frame, kJointSpacingMm apart.
+  PointRing<kJointPoints> joint_mm_;
   bool auto_exposure_ = false;
   int beside_px_ = 12;
   extract::ExposureControl exposure_;
@@ -329,9 +381,14 @@ class PlannerStage {
   std::optional<PipelineConfig::WeldEnd> weld_end_;  // direction normalised
   SeamPoint last_point_;       // the last valid seam point (the weld end's crossing)
   bool have_valid_ = false, ended_ = false;
-  /// At the plates' end (finish from process()): the seam point where the stripe vanished,
-  /// on the path's tangent from its newest point (false: no such point, or not past it).
-  bool measured_end(SeamPoint& x) const noexcept;
+  /// At the plates' end (finish from process()): the path on from its newest point, along its
+  /// tangent (a unit direction), length_mm to where the laser plane left the joint (at most
+  /// end_extend_max_mm). False: no such point, or not past the newest.
+  struct EndLine {
+    Vec3 from = Vec3::Zero(), direction = Vec3::UnitX();
+    double length_mm = 0, t_s = 0;
+  };
+  bool measured_end(EndLine& c) const noexcept;
   /// finish(); to_measured_end (the plates' end, from process()): the path goes on to
   /// measured_end() first.
   int end(SpscQueue<PathMsg>& out, std::int64_t proc_ns, bool to_measured_end) noexcept;
@@ -339,13 +396,15 @@ class PlannerStage {
   double downsample_mm_;
   PathPoint last_emitted_;      // the newest path point sent
   bool have_emitted_ = false;
-  // The newest seam points Pauta kept (ring): the path's tangent at its end.
-  static constexpr int kKept = 32;
-  std::array<SeamPoint, kKept> kept_{};
-  int kept_n_ = 0, kept_head_ = 0;
-  Vec3 last_long_camera_ = Vec3::Zero(), first_short_camera_ = Vec3::Zero();
+  // The newest path points' positions (ring, one per down-sampling step: the same span in
+  // millimetres at any frame rate): the path's tangent at its end.
+  static constexpr int kRecent = 12;
+  PointRing<kRecent> recent_;
+  // SeamMsg::joint_mm of the last frame whose stripe crossed the joint and of the first after
+  // it that did not: the laser plane left the joint's line between them.
+  Vec3 last_long_joint_ = Vec3::Zero(), first_short_joint_ = Vec3::Zero();
   double first_short_t_s_ = 0;
-  bool have_first_short_ = false;  // last_long_camera_ is set with the first valid frame
+  bool have_long_joint_ = false, have_first_short_ = false;
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
   int invalid_all_ = 0;        // invalid frames in a row with a full stripe
   double stripe_px_ = 0;       // running mean of the stripe length of valid frames
