@@ -457,7 +457,7 @@ TEST(PipelinePlannerStage, TheWeldEndsOnItsEndPointNotAtThePlatesEnd) {
 // SeamMsg::joint_mm of the last frame with the stripe at the joint and of the first without
 // (SeamMsg::stripe_at_seam). Before issue 21's first fix the path ended on the last valid point, 4 mm
 // short (the end gaps of 3.6-7 mm in `seamtrack sim`); with the end taken from the camera's
-// travel, this test's camera (at an angle to the seam) put it 1.6 mm short.
+// travel, this test's camera (at an angle to the seam) put it 1.7 mm short.
 TEST(PipelinePlannerStage, AtThePlatesEndThePathReachesWhereTheStripeVanished) {
   auto run = [](double extend_max_mm, double& last_x) {
     runtime::PipelineConfig cfg = runtime::PipelineConfig::from_cell(test::sim_cell());

@@ -39,7 +39,8 @@ struct DaemonOptions {
   std::string config_path;
   /// Log a status line this often while a job runs (0: only state changes).
   double status_log_s = 5;
-  /// A job of several welds instead of the one seam in front of the torch.
+  /// A job: several localised welds (--job) or one taught seam (--weld), instead of the one
+  /// seam in front of the torch.
   std::optional<DaemonJob> job;
 };
 
