@@ -144,12 +144,11 @@ bool ExtractionStage::lit_where_stripe_was(const GrayView& view, const extract::
 }
 
 std::optional<Vec3> ExtractionStage::expected_joint_mm(const LaserPlane& laser) const noexcept {
-  const std::optional<Vec3> t = joint_mm_.end_direction(3.0);
-  if (!t) return std::nullopt;
-  const Vec3& newest = joint_mm_.at(0);
-  const std::optional<double> u = laser.line_parameter(newest, *t);
-  if (!u || std::abs(*u) > kJointAheadMm) return std::nullopt;
-  return newest + *u * *t;
+  Vec3 c, t;
+  if (!joint_mm_.fit_line(kJointFitMm, c, t)) return std::nullopt;
+  const std::optional<double> u = laser.line_parameter(c, t);
+  if (!u || std::abs(*u - (joint_mm_.at(0) - c).dot(t)) > kJointAheadMm) return std::nullopt;
+  return c + *u * t;
 }
 
 SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcept {
@@ -209,6 +208,7 @@ SeamMsg ExtractionStage::process(const Frame& frame, PoseHistory& poses) noexcep
         m.joint_mm = base_T_cam * j.p;
         m.has_joint = true;
         joint_mm_.push(m.joint_mm, kJointSpacingMm);
+        if (const std::optional<Vec3> x = expected_joint_mm(plane_in_base(sensor_.plane(), base_T_cam))) m.joint_mm = *x;
       }
     } else if (!r.valid && have_seam_px_ && r.line != nullptr && r.line->width > 0) {
       // Is the joint still under the laser line? The stripe near where the joint would be now
@@ -387,7 +387,7 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
   }
   if (!have_valid_) return 0;
   // Where the laser line left the plates at the seam (measured_end): the last frame whose
-  // stripe still crossed the seam's pixel, and the first after it that did not.
+  // stripe still crossed the joint, once a frame after it has not.
   if (m.has_pose && !m.unreadable && !m.blinded) {
     if (m.stripe_at_seam) {
       if (m.has_joint) {
@@ -396,7 +396,6 @@ int PlannerStage::process(const SeamMsg& m, SpscQueue<PathMsg>& out, std::int64_
       }
       have_first_short_ = false;
     } else if (!have_first_short_ && m.has_joint) {
-      first_short_joint_ = m.joint_mm;
       first_short_t_s_ = m.t_s;
       have_first_short_ = true;
     }
@@ -425,14 +424,15 @@ bool PlannerStage::measured_end(EndLine& c) const noexcept {
   if (!dir) return false;
   const Vec3& p0 = recent_.at(0);
   const Vec3 a = *dir;
-  // The laser plane left the joint's line (a groove's bottom, the seam otherwise) between the
-  // last frame whose stripe crossed it and the first that did not. The plates' end there is
-  // taken square to the seam: the seam ends as far along it as that point. (Not the camera's
-  // travel: on a curved seam the camera, 50 mm back and turning with the torch, moves at an
-  // angle to the seam's end; and a groove's bottom leaves the tilted laser plane a
-  // plate-thickness-dependent distance from where its top does.)
-  const Vec3 left = 0.5 * (last_long_joint_ + first_short_joint_);
-  const double d = std::min((left - p0).dot(a), end_extend_max_mm_);
+  // The laser plane left the joint's line (a groove's bottom, the seam otherwise) after the
+  // last frame whose stripe crossed it. The plates' end there is taken square to the seam: the
+  // seam ends as far along it as that frame's joint point. (Not the midpoint to the first frame
+  // without it: a groove's bottom is where its walls' lines cross, found a frame after the true
+  // bottom has gone (docs/pipeline.md). Not the camera's travel: on a curved seam the camera,
+  // 50 mm back and turning with the torch, moves at an angle to the seam's end; and a groove's
+  // bottom leaves the tilted laser plane a plate-thickness-dependent distance from where its
+  // top does.)
+  const double d = std::min((last_long_joint_ - p0).dot(a), end_extend_max_mm_);
   if (!(d > 0.1)) return false;
   c.from = p0;
   c.direction = a;

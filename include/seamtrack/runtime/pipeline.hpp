@@ -39,6 +39,8 @@
 #include "seamtrack/runtime/spsc_queue.hpp"
 #include "seamtrack/runtime/supervisor.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <array>
 #include <atomic>
 #include <cstddef>
@@ -182,8 +184,9 @@ struct SeamMsg {
   SeamPoint point;             // base frame (valid only)
   Vec3 camera_mm = Vec3::Zero();  // camera origin at t_s (has_pose)
   /// Where the stripe lies at the joint, base frame (has_joint): a groove's bottom, the seam
-  /// point otherwise; triangulated in an extracted frame, and in one that is not, where the
-  /// joint's line (its last points continued straight) meets this frame's laser plane.
+  /// point otherwise): where the joint's line (a straight line fitted to its last 8 mm of
+  /// triangulated points, this frame's included if it was extracted) meets this frame's
+  /// laser plane.
   Vec3 joint_mm = Vec3::Zero();
   bool has_joint = false;
   double stripe_length_px = 0;    // total length of the stripe's segments (valid or not)
@@ -192,10 +195,11 @@ struct SeamMsg {
   /// stripe here is not the plates' end. Such frames still do not count toward
   /// safety.max_invalid_ms (a short stripe never does); the path going stale stops them.
   bool blinded = false;
-  /// Not extracted, and this frame's stripe still crosses the last extracted frame's seam
-  /// pixel (within ExtractionStage::kSeamCols columns and kSeamRows rows): the joint is still
-  /// under the laser line. The first frame without it after the seam's last point is where
-  /// the laser line left the plates at the seam (the planner's measured end).
+  /// Not extracted, and this frame's stripe still crosses the joint where it is expected
+  /// (joint_mm projected into the image, within ExtractionStage::kSeamCols columns and
+  /// kSeamRows rows): the joint is still under the laser line. The last frame with it (or
+  /// extracted) before one without it is where the laser line left the plates at the seam
+  /// (the planner's measured end).
   bool stripe_at_seam = false;
   std::int64_t proc_ns = 0;    // CPU-side processing time of this frame so far (steady_clock)
 };
@@ -296,6 +300,29 @@ class PointRing {
     if (!(chord.norm() > 0.5) || !chord.allFinite()) return std::nullopt;
     return chord.normalized();
   }
+  /// The straight line fitted (least squares, principal axis) to the points within span_mm of
+  /// the newest: a point on it (their centroid) and its unit direction toward the newest;
+  /// false with fewer than three points or a span under 0.5 mm. One point off by a pixel at
+  /// the plates' end moves it by a share, where it turns a chord.
+  bool fit_line(double span_mm, Vec3& point, Vec3& direction) const noexcept {
+    if (n_ < 3) return false;
+    int k = 1;
+    while (k + 1 < n_ && (at(0) - at(k)).norm() < span_mm) ++k;
+    const Vec3 chord = at(0) - at(k);
+    if (!(chord.norm() > 0.5) || !chord.allFinite()) return false;
+    Vec3 c = Vec3::Zero();
+    for (int i = 0; i <= k; ++i) c += at(i);
+    c /= static_cast<double>(k + 1);
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int i = 0; i <= k; ++i) cov += (at(i) - c) * (at(i) - c).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    Vec3 d = es.eigenvectors().col(2);
+    if (d.dot(chord) < 0) d = -d;
+    if (!d.allFinite() || !c.allFinite()) return false;
+    point = c;
+    direction = d.normalized();
+    return true;
+  }
 
  private:
   std::size_t index(int back) const noexcept { return static_cast<std::size_t>((head_ - 1 - back + 2 * N) % N); }
@@ -322,19 +349,19 @@ class ExtractionStage {
   static constexpr int kBlindGray = 230;       // "lit": this gray or more within kBlindRows
   static constexpr int kBlindRows = 4;         // rows either side of the sampled point
   static constexpr double kBlindLitShare = 0.9;
-  static constexpr int kSeamCols = 3;          // SeamMsg::stripe_at_seam: columns either side
-  static constexpr int kSeamRows = 20;         // and rows from where the joint is expected
+  static constexpr int kSeamCols = 2;          // SeamMsg::stripe_at_seam: columns either side
+  static constexpr int kSeamRows = 8;          // and rows from where the joint is expected
   static constexpr int kJointPoints = 32;      // the joint's last points kept (base frame),
   static constexpr double kJointSpacingMm = 0.25;  // this far apart (8 mm of joint)
+  static constexpr double kJointFitMm = 8.0;       // the joint continued: a line fitted over this
 
  private:
   /// Whether the frame is lit where the last good stripe was and `line` (this frame's, may
   /// be null) has none: at least half of the samples missing, kBlindLitShare of those lit.
   bool lit_where_stripe_was(const GrayView& view, const extract::CenterLine* line) const noexcept;
-  /// Where the joint would be under this frame's laser plane (base frame): the line of the
-  /// joint's last points (the chord over their last 3 mm) continued to the plane; nullopt with
-  /// fewer than two points, or when the continuation meets the plane more than kJointAheadMm
-  /// away.
+  /// Where the joint is under this frame's laser plane (base frame): the line fitted to the
+  /// joint's last kJointFitMm of points, met with the plane; nullopt with fewer than three
+  /// points, or when the plane is more than kJointAheadMm beyond the newest of them.
   std::optional<Vec3> expected_joint_mm(const LaserPlane& laser) const noexcept;
   static constexpr double kJointAheadMm = 30;
 
@@ -400,9 +427,9 @@ class PlannerStage {
   // millimetres at any frame rate): the path's tangent at its end.
   static constexpr int kRecent = 12;
   PointRing<kRecent> recent_;
-  // SeamMsg::joint_mm of the last frame whose stripe crossed the joint and of the first after
-  // it that did not: the laser plane left the joint's line between them.
-  Vec3 last_long_joint_ = Vec3::Zero(), first_short_joint_ = Vec3::Zero();
+  // SeamMsg::joint_mm of the last frame whose stripe crossed the joint, and the time of the
+  // first after it that did not: the laser plane has left the joint's line there.
+  Vec3 last_long_joint_ = Vec3::Zero();
   double first_short_t_s_ = 0;
   bool have_long_joint_ = false, have_first_short_ = false;
   int invalid_run_ = 0;        // invalid frames in a row with a short stripe
