@@ -120,19 +120,15 @@ bool taught_weld_job(const std::string& path, const seamtrack::config::CellConfi
                   config::to_string(cell.joint.type));
     return false;
   }
-  runtime::JobWeldPlan p;
-  p.name = w.name.empty() ? std::string("seam") : w.name;
-  p.joint = cell.joint.type;
-  p.planned_start_mm = w.start_mm;
-  p.planned_end_mm = w.end_mm;
-  p.scan_direction = w.direction;
-  p.start_posture = w.start_posture();
-  out.name = p.name;
-  out.welds = {p};
-  out.runner.search = w.search;
-  out.runner.transit.up = w.normal;
-  out.runner.transit.plane_point_mm = w.start_mm;
-  out.runner.transit.clearance_mm = w.clearance_mm;
+  runtime::SingleSeam ss;
+  ss.name = w.name.empty() ? std::string("seam") : w.name;
+  ss.start_mm = w.start_mm;
+  ss.frame = w.start_posture();
+  ss.end_mm = w.end_mm;
+  ss.search = w.search;
+  ss.clearance_mm = w.clearance_mm;
+  out = runtime::single_seam_job(ss, cell.joint.type);
+  const runtime::JobWeldPlan& p = out.welds.front();
   spdlog::info("seam '{}' taught at [{:.2f}, {:.2f}, {:.2f}] mm along [{:.3f}, {:.3f}, {:.3f}], {}; start {}", p.name,
                w.start_mm.x(), w.start_mm.y(), w.start_mm.z(), w.direction.x(), w.direction.y(), w.direction.z(),
                w.end_mm ? fmt::format("ending at [{:.2f}, {:.2f}, {:.2f}] mm", w.end_mm->x(), w.end_mm->y(), w.end_mm->z())

@@ -56,6 +56,8 @@ Backends create_sim(const config::CellConfig& cell, Clock& clock, std::string& e
   b.robot = &sc->robot();
   b.welder = &sc->welder();
   b.stall_hook = sc->faults().stall_hook();
+  const Transform on_start = sc->tool_pose_on_seam(0);
+  b.seam = Backends::KnownSeam{true, on_start.translation() + sl.scenario->robot.start_offset_mm, on_start.linear()};
   b.owner = sc;
   return b;
 }

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -219,15 +220,26 @@ class Daemon {
     }
     // The simulated cell's scripted thread_stall faults (the fault matrix, the watchdog test).
     const std::function<double(int, double)> stall = d.stall_hook;
-    if (opt_.job) {
-      JobRunnerConfig rc = opt_.job->runner;
+    // The job: the one given (--job, --weld), else the simulated cell's seam as a job of one
+    // weld (moved to, its start searched, tracked: the arc on from the start to the end);
+    // else the seam in front of the torch (real devices without a taught seam).
+    plan_ = opt_.job;
+    if (!plan_ && d.seam.known) {
+      SingleSeam ss;
+      ss.name = std::filesystem::path(cell_.camera.sim ? cell_.camera.sim->scenario : std::string("seam")).stem().string();
+      ss.start_mm = d.seam.start_mm;
+      ss.frame = d.seam.frame;
+      plan_ = single_seam_job(ss, cell_.joint.type);
+    }
+    if (plan_) {
+      JobRunnerConfig rc = plan_->runner;
       rc.tweak = [stall, user = rc.tweak](PipelineConfig& pc) {
         if (user) user(pc);
         pc.stall_until = stall;
       };
       try {
         job->runner = std::make_unique<JobRunner>(cell_, job->clock, *d.camera, *d.robot, *d.welder,
-                                                  opt_.job->welds, rc);
+                                                  plan_->welds, rc);
       } catch (const std::exception& e) {
         err = std::string("job: ") + e.what();
         return false;
@@ -258,9 +270,8 @@ class Daemon {
     last_fault_detail_.clear();
     ended_state_.clear();
     ended_job_.reset();
-    if (opt_.job) {
-      spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", opt_.job->name,
-                   opt_.job->welds.size(), config::to_string(cell_.camera.backend),
+    if (plan_) {
+      spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", plan_->name, plan_->welds.size(), config::to_string(cell_.camera.backend),
                    config::to_string(cell_.robot.backend), config::to_string(cell_.welder.backend));
       log_phases();
     } else {
@@ -283,6 +294,7 @@ class Daemon {
       spdlog::info("job: weld {}/{} {}: {} {} after {:.1f} s ({} frames, {} valid)", r.weld + 1,
                    j.runner->weld_count(), j.runner->weld(r.weld).name, to_string(r.step), to_string(r.state),
                    r.ended_s - r.started_s, r.metrics.frames, r.metrics.frames_valid);
+      if (r.step == JobStep::track) log_processing(r.latency, r.metrics);
       if (r.step == JobStep::track && r.weld_progress.started)
         spdlog::info("job: weld {}/{} {}: weld: {:.1f} mm welded; the arc went on {:.2f} mm from the measured path's "
                      "start and off {:.2f} mm before its measured end",
@@ -314,16 +326,10 @@ class Daemon {
   /// The frame -> command processing time (the stages' own time for the frames that reached a
   /// command, not the waits in the queues or for the next control cycle) and each thread's
   /// CPU time per frame grabbed: after the pipeline's stop (docs/benchmarks.md).
-  static void log_processing(const Pipeline& p, const PipelineMetrics& m) {
-    std::vector<std::int64_t> lat = p.latency_samples_ns();
-    if (!lat.empty()) {
-      std::sort(lat.begin(), lat.end());
-      auto at = [&lat](double q) {
-        const auto i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(lat.size())));
-        return static_cast<double>(lat[std::min(lat.size() - 1, std::max<std::size_t>(i, 1) - 1)]) * 1e-6;
-      };
-      spdlog::info("frame -> command: p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms over {} frames", at(0.5), at(0.99),
-                   static_cast<double>(lat.back()) * 1e-6, lat.size());
+  static void log_processing(const LatencySummary& lat, const PipelineMetrics& m) {
+    if (lat.samples > 0) {
+      spdlog::info("frame -> command: p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms over {} frames", lat.p50_ms,
+                   lat.p99_ms, lat.max_ms, lat.samples);
     }
     if (m.frames > 0) {
       const double f = static_cast<double>(m.frames);
@@ -355,7 +361,7 @@ class Daemon {
       spdlog::info("{} after {:.1f} s: {} frames ({} valid), {} outliers rejected, {} queue drops, {} commands",
                    before == PipelineState::fault || before == PipelineState::finished ? to_string(before) : "stopped",
                    t, m.frames, m.frames_valid, m.outliers_rejected, m.queue_drops(), m.commands);
-      log_processing(p, m);
+      log_processing(p.latency(), m);
       const WeldProgress w = p.weld_progress();
       if (w.started)
         spdlog::info("weld: {:.1f} mm welded; the arc went on {:.2f} mm from the measured path's start and off {:.2f} mm "
@@ -367,7 +373,7 @@ class Daemon {
       log_phases();
       const JobRunner& r = *job_->runner;
       ended_job_ = progress_of(r);
-      spdlog::info("job '{}' {} after {:.1f} s: {} of {} welds finished", opt_.job->name,
+      spdlog::info("job '{}' {} after {:.1f} s: {} of {} welds finished", plan_->name,
                    before == PipelineState::finished ? "FINISHED" : to_string(before), t, r.welds_finished(),
                    r.weld_count());
     }
@@ -589,10 +595,11 @@ class Daemon {
     j["job_time_s"] = r4(job_ ? job_->clock.now_s() : 0.0);
     j["uptime_s"] = r4(mono_s() - t0_);
     // A multi-weld job: which weld, which step (null for one seam).
-    if (opt_.job) {
+    // (The job the last start ran, or before any the one given.)
+    if (const std::optional<DaemonJob>& plan = plan_ ? plan_ : opt_.job; plan) {
       nlohmann::ordered_json jj;
-      jj["name"] = opt_.job->name;
-      jj["welds"] = opt_.job->welds.size();
+      jj["name"] = plan->name;
+      jj["welds"] = plan->welds.size();
       // The running job's progress; after it, where the last one ended (until the next start).
       const JobRunner* r = job_ ? job_->runner.get() : nullptr;
       const std::optional<JobProgress> at = r != nullptr ? progress_of(*r) : ended_job_;
@@ -688,6 +695,7 @@ class Daemon {
   DaemonOptions opt_;
   double t0_ = 0, job_start_ = 0;
   std::unique_ptr<Job> job_;
+  std::optional<DaemonJob> plan_;  // the job the last start ran (opt_.job, or the simulated seam's)
   std::string ended_state_;  // after a job: FINISHED or IDLE
   /// Where a multi-weld job is (ctl status): its weld (from 1), the weld's name, the step, the
   /// welds finished so far. Kept after the job ends, until the next start.
@@ -708,6 +716,24 @@ class Daemon {
 };
 
 }  // namespace
+
+DaemonJob single_seam_job(const SingleSeam& seam, config::JointType joint) {
+  JobWeldPlan p;
+  p.name = seam.name;
+  p.joint = joint;
+  p.planned_start_mm = seam.start_mm;
+  p.planned_end_mm = seam.end_mm;
+  p.scan_direction = seam.frame.col(0);
+  p.start_posture = seam.frame;
+  DaemonJob j;
+  j.name = seam.name;
+  j.welds = {p};
+  j.runner.search = seam.search;
+  j.runner.transit.up = -seam.frame.col(2);
+  j.runner.transit.plane_point_mm = seam.start_mm;
+  j.runner.transit.clearance_mm = seam.clearance_mm;
+  return j;
+}
 
 int run_daemon(const config::CellConfig& cell, const DaemonOptions& opt, const std::atomic<bool>& stop,
                std::atomic<bool>& reload) {

@@ -151,6 +151,7 @@ void JobRunner::close_phase() {
   r.state = s;
   r.ended_s = clock_.now_s();
   r.metrics = pipeline_->metrics();
+  r.latency = pipeline_->latency();
   if (r.step == JobStep::track) r.weld_progress = pipeline_->weld_progress();
   if (s == PipelineState::fault) {
     const FaultInfo fi = pipeline_->fault_info();

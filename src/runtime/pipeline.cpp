@@ -1367,4 +1367,21 @@ PipelineMetrics Pipeline::metrics() const {
 
 std::vector<std::int64_t> Pipeline::latency_samples_ns() const { return latency_ns_; }
 
+LatencySummary Pipeline::latency() const { return summarise_latency(latency_ns_); }
+
+LatencySummary summarise_latency(std::vector<std::int64_t> v) {
+  LatencySummary s;
+  s.samples = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  auto at = [&v](double q) {
+    const auto i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
+    return static_cast<double>(v[std::min(v.size() - 1, std::max<std::size_t>(i, 1) - 1)]) * 1e-6;
+  };
+  s.p50_ms = at(0.50);
+  s.p99_ms = at(0.99);
+  s.max_ms = static_cast<double>(v.back()) * 1e-6;
+  return s;
+}
+
 }  // namespace seamtrack::runtime

@@ -158,14 +158,6 @@ struct Accum {
   }
 };
 
-double percentile_ms(std::vector<std::int64_t>& v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const double pos = std::ceil(q * static_cast<double>(v.size()));
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::max(1.0, pos)) - 1);
-  return static_cast<double>(v[i]) * 1e-6;
-}
-
 }  // namespace
 
 bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, const SimRunOptions& opt,
@@ -408,11 +400,11 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   rep.tracking_error_mm = err.stats();
   rep.orientation_error_deg = ang.stats();
   rep.tracked_length_mm = tracking_started ? std::max(0.0, s_last - s_first) : 0;
-  std::vector<std::int64_t> lat = pipeline->latency_samples_ns();
-  rep.latency_samples = lat.size();
-  rep.latency_p50_ms = percentile_ms(lat, 0.50);
-  rep.latency_p99_ms = percentile_ms(lat, 0.99);
-  rep.latency_max_ms = lat.empty() ? 0 : static_cast<double>(lat.back()) * 1e-6;
+  const LatencySummary lat = pipeline->latency();
+  rep.latency_samples = lat.samples;
+  rep.latency_p50_ms = lat.p50_ms;
+  rep.latency_p99_ms = lat.p99_ms;
+  rep.latency_max_ms = lat.max_ms;
   const FaultInfo info = pipeline->fault_info();
   const bool latched = info.reason != SafetyFault::none && info.reason != SafetyFault::stop_requested;
   if (st == PipelineState::fault) rep.faults.emplace_back(latched ? info.name() : to_string(end_fault));

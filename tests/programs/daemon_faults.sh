@@ -10,7 +10,7 @@ bin=$1; src=$2
 . "$src/tests/programs/lib.bash"
 . "$src/tests/programs/daemon_lib.bash"
 
-# (a) The camera stalls for good at 4 s (APPROACH, the arc not yet on): FAULT camera_timeout,
+# (a) The camera stalls for good at 4 s (the start's search, the arc not yet on): FAULT camera_timeout,
 # latched; the daemon stays up and answers.
 with_fault "{at_s: 4.0, type: camera_stall}" > "$work/stall.yaml"
 log="$work/stall.log"
@@ -52,18 +52,18 @@ PY
   if [ "$rc" -ne 0 ]; then
     fail "start after reset: exit $rc ($(cat "$out" "$err"))"; show_log "$log"
   else
-    [ "$(jget state)" = '"APPROACH"' ] || fail "start after reset: state $(jget state), expected APPROACH"
+    [ "$(jget state)" = '"MOVING"' ] || fail "start after reset: state $(jget state), expected MOVING (to the scan pose)"
     [ "$(jget job_running)" = 'true' ] || fail "start after reset: job_running is not true: $(cat "$out")"
   fi
-  [ "$(grep -c "job started: tracking a v_groove joint" "$log")" -eq 2 ] || fail "start after reset: not two jobs started"
+  [ "$(grep -c "job 'stall' started: 1 welds" "$log")" -eq 2 ] || fail "start after reset: not two jobs started"
   term "camera stall" "$log"
   wait_log "$log" "seamtrackd exits \(clean\)" 1 || { fail "camera stall: no clean exit logged"; show_log "$log"; }
   [ -e "$sock" ] && fail "camera stall: the control socket $sock is left behind"
 fi
 stop_all
 
-# (b) --once and a welder fault at 7 s, while the arc burns: exit 3, the arc was on.
-with_fault "{at_s: 7.0, type: arc_fault}" > "$work/arc.yaml"
+# (b) --once and a welder fault at 17 s, while the arc burns (on from ~13 s): exit 3, the arc was on.
+with_fault "{at_s: 17.0, type: arc_fault}" > "$work/arc.yaml"
 expect_exit 3 "arc fault --once" "$bin/seamtrackd" --config "$cell" --scenario "$work/arc.yaml" --start --once \
   --log-level info
 expect_line "$err" "arc on \(the supervisor switched it on\)" "arc fault: the arc was switched on"

@@ -1,10 +1,17 @@
 // A seam taught in the base frame (seamtrackd --weld, issue 21): the file's fields, the end
-// from length_mm, the start posture, and every mistake named at once.
+// from length_mm, the start posture, and every mistake named at once. The job of one weld
+// made of it (runtime::single_seam_job), and the simulated cell's seam the daemon runs that
+// way when it is given no job (hal::Backends::seam).
+#include "seamtrack/hal/factory.hpp"
 #include "seamtrack/job/taught_weld.hpp"
+#include "seamtrack/runtime/daemon.hpp"
+#include "seamtrack/runtime/lockstep_clock.hpp"
+#include "test_support.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <string>
 
 using namespace seamtrack;
@@ -75,4 +82,59 @@ TEST(TaughtWeld, EveryMistakeIsNamedAtOnce) {
   const job::TaughtWeldLoad u = job::load_taught_weld("/nonexistent/seam.yaml");
   EXPECT_TRUE(u.unreadable);
   EXPECT_FALSE(u.ok());
+}
+
+TEST(SingleSeamJob, IsOneWeldWithTheSeamsStartDirectionAndEnd) {
+  runtime::SingleSeam ss;
+  ss.name = "root pass";
+  ss.start_mm = Vec3(400, -120, 200);
+  ss.frame.col(0) = Vec3(0, 1, 0);
+  ss.frame.col(1) = Vec3(1, 0, 0);
+  ss.frame.col(2) = Vec3(0, 0, -1);
+  ss.end_mm = Vec3(400, -30, 200);
+  ss.search = false;
+  ss.clearance_mm = 45;
+  const runtime::DaemonJob j = runtime::single_seam_job(ss, config::JointType::v_groove);
+  EXPECT_EQ(j.name, "root pass");
+  ASSERT_EQ(j.welds.size(), 1u);
+  const runtime::JobWeldPlan& w = j.welds.front();
+  EXPECT_EQ(w.name, "root pass");
+  EXPECT_EQ(w.joint, config::JointType::v_groove);
+  EXPECT_TRUE(w.planned_start_mm.isApprox(ss.start_mm));
+  ASSERT_TRUE(w.planned_end_mm.has_value());
+  EXPECT_TRUE(w.planned_end_mm->isApprox(Vec3(400, -30, 200)));
+  EXPECT_TRUE(w.scan_direction.isApprox(Vec3(0, 1, 0)));
+  EXPECT_TRUE(w.start_posture.isApprox(ss.frame));
+  EXPECT_FALSE(j.runner.search);
+  // The moves lift out of the joint (the frame's -Z), above the start.
+  EXPECT_TRUE(j.runner.transit.up.isApprox(Vec3(0, 0, 1)));
+  EXPECT_TRUE(j.runner.transit.plane_point_mm.isApprox(ss.start_mm));
+  EXPECT_DOUBLE_EQ(j.runner.transit.clearance_mm, 45);
+}
+
+TEST(SingleSeamJob, TheSimulatedCellKnowsItsSeamRealDevicesDoNot) {
+  // The simulated cell: the scenario's true start moved by robot.start_offset_mm (the
+  // teaching error), the seam's frame there.
+  const std::string path = ::testing::TempDir() + "/known-seam.yaml";
+  {
+    std::ofstream f(path);
+    f << "seed: 1\nduration_s: 10\nworkpiece:\n  joint: v_groove\n  groove_angle_deg: 60\n  root_gap_mm: 0.5\n"
+         "  thickness_mm: 5\n  seam:\n    points_mm: [[400, -120, 200], [400, 130, 200]]\n"
+         "robot:\n  start_offset_mm: [0, 2, 1]\nfaults: []\n";
+  }
+  config::CellConfig cell = test::sim_cell();
+  cell.joint.type = config::JointType::v_groove;
+  if (!cell.camera.sim) cell.camera.sim = config::SimCameraConfig{};
+  cell.camera.sim->scenario = path;
+  runtime::LockstepClock clock(0);
+  std::string err;
+  const hal::Backends b = hal::create_backends(cell, clock, err);
+  ASSERT_TRUE(b) << err;
+  ASSERT_TRUE(b.seam.known);
+  EXPECT_TRUE(b.seam.start_mm.isApprox(Vec3(400, -118, 201), 1e-9)) << b.seam.start_mm.transpose();
+  EXPECT_TRUE(b.seam.frame.col(0).isApprox(Vec3(0, 1, 0), 1e-9)) << b.seam.frame;   // along the seam
+  EXPECT_TRUE(b.seam.frame.col(2).isApprox(Vec3(0, 0, -1), 1e-9)) << b.seam.frame;  // into the work
+  EXPECT_NEAR(b.seam.frame.determinant(), 1.0, 1e-9);
+  // Real devices: nothing known, the seam is taught or localised.
+  EXPECT_FALSE(hal::Backends{}.seam.known);
 }

@@ -23,6 +23,17 @@ struct Backends {
   /// The simulated cell's scripted thread stalls (PipelineConfig::stall_until: a thread's
   /// index and the time, the time it stalls until); empty for real devices.
   std::function<double(int, double)> stall_hook;
+  /// A seam the cell knows without being taught: the simulated cell's workpiece, as a welder
+  /// would teach it. Its start (the true one moved by the scenario's robot.start_offset_mm,
+  /// the teaching error) and the seam's frame there (X along the seam, Z into the work).
+  /// Empty for real devices: their seam is taught (seamtrackd --weld) or localised (--job).
+  /// (Not an optional: GCC 12 takes a moved empty optional of Eigen members for uninitialised.)
+  struct KnownSeam {
+    bool known = false;
+    Vec3 start_mm = Vec3::Zero();
+    Mat3 frame = Mat3::Identity();
+  };
+  KnownSeam seam;
   explicit operator bool() const { return camera && robot && welder; }
 };
 

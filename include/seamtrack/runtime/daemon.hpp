@@ -25,6 +25,21 @@ struct DaemonJob {
   JobRunnerConfig runner;
 };
 
+/// One seam as a job of one weld: moved to its scan pose, its start searched along its
+/// direction (or not: `search`), tracked from there with the arc on to its end (or the
+/// plates'). The moves cross clearance_mm above the plane through the start, square to the
+/// seam frame's -Z. seamtrackd --weld FILE (a taught seam), and the simulated cell's seam
+/// when no job is given (hal::Backends::seam).
+struct SingleSeam {
+  std::string name = "seam";
+  Vec3 start_mm = Vec3::Zero();
+  Mat3 frame = Mat3::Identity();  // X along the seam, Z into the work (JobWeldPlan::start_posture)
+  std::optional<Vec3> end_mm;     // nullopt: the plates' end
+  bool search = true;
+  double clearance_mm = 30;
+};
+DaemonJob single_seam_job(const SingleSeam& seam, config::JointType joint);
+
 struct DaemonOptions {
   /// The simulated cell's scenario, instead of camera.sim.scenario (empty: the config's).
   std::string scenario;
@@ -39,8 +54,9 @@ struct DaemonOptions {
   std::string config_path;
   /// Log a status line this often while a job runs (0: only state changes).
   double status_log_s = 5;
-  /// A job: several localised welds (--job) or one taught seam (--weld), instead of the one
-  /// seam in front of the torch.
+  /// A job: several localised welds (--job) or one taught seam (--weld). Without one, the
+  /// simulated cell runs its workpiece's seam as a job of one weld (single_seam_job); real
+  /// devices track the seam in front of the torch from where it stands.
   std::optional<DaemonJob> job;
 };
 

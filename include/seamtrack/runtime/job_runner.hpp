@@ -99,6 +99,7 @@ struct JobPhaseReport {
   std::string fault_detail;
   double started_s = 0, ended_s = -1;  // clock time
   PipelineMetrics metrics;
+  LatencySummary latency;              // its frame -> command processing times
   std::optional<Vec3> found_start_mm;  // search: the start it found (base frame)
   WeldProgress weld_progress;          // track: the arc along the measured path (once ended)
 };

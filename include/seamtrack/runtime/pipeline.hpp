@@ -554,6 +554,15 @@ struct PipelineMetrics {
   std::uint64_t queue_drops() const { return seam_queue_drops + path_queue_drops + pool_exhausted; }
 };
 
+/// Frame -> command processing times (the stages' own time for the frames that reached a
+/// command, not the waits in the queues or for the next control cycle): how many, and their
+/// median, 99th percentile (nearest rank) and maximum.
+struct LatencySummary {
+  std::size_t samples = 0;
+  double p50_ms = 0, p99_ms = 0, max_ms = 0;
+};
+LatencySummary summarise_latency(std::vector<std::int64_t> samples_ns);
+
 /// Where the arc burned along the measured path (Pipeline::weld_progress(); the daemon's
 /// status "weld"): what a cell without ground truth can say about one weld.
 struct WeldProgress {
@@ -667,6 +676,8 @@ class Pipeline {
   PipelineMetrics metrics() const;
   /// Frame -> command processing times (ns), after stop().
   std::vector<std::int64_t> latency_samples_ns() const;
+  /// The same summarised (summarise_latency), after stop().
+  LatencySummary latency() const;
 
  private:
   void capture_main(std::unique_ptr<ThreadBinding> b);
