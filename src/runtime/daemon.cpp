@@ -226,7 +226,9 @@ class Daemon {
     plan_ = opt_.job;
     if (!plan_ && d.seam.known) {
       SingleSeam ss;
-      ss.name = std::filesystem::path(cell_.camera.sim ? cell_.camera.sim->scenario : std::string("seam")).stem().string();
+      ss.name = std::filesystem::path(cell_.camera.sim ? cell_.camera.sim->scenario : std::string("seam"))
+                    .stem()
+                    .string();
       ss.start_mm = d.seam.start_mm;
       ss.frame = d.seam.frame;
       plan_ = single_seam_job(ss, cell_.joint.type);
@@ -271,8 +273,9 @@ class Daemon {
     ended_state_.clear();
     ended_job_.reset();
     if (plan_) {
-      spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", plan_->name, plan_->welds.size(), config::to_string(cell_.camera.backend),
-                   config::to_string(cell_.robot.backend), config::to_string(cell_.welder.backend));
+      spdlog::info("job '{}' started: {} welds (camera {}, robot {}, welder {})", plan_->name, plan_->welds.size(),
+                   config::to_string(cell_.camera.backend), config::to_string(cell_.robot.backend),
+                   config::to_string(cell_.welder.backend));
       log_phases();
     } else {
       spdlog::info("job started: tracking a {} joint at {} mm/s (camera {}, robot {}, welder {})",
@@ -594,8 +597,9 @@ class Daemon {
     }
     j["job_time_s"] = r4(job_ ? job_->clock.now_s() : 0.0);
     j["uptime_s"] = r4(mono_s() - t0_);
-    // A multi-weld job: which weld, which step (null for one seam).
-    // (The job the last start ran, or before any the one given.)
+    // A job (--job, --weld, the simulated cell's seam): which weld, which step; the job the
+    // last start ran, or before any start the one given (null: real devices tracking the
+    // seam in front of the torch, or the simulated cell before its first start).
     if (const std::optional<DaemonJob>& plan = plan_ ? plan_ : opt_.job; plan) {
       nlohmann::ordered_json jj;
       jj["name"] = plan->name;

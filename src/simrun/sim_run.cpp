@@ -392,6 +392,8 @@ bool run_sim(const config::CellConfig& cell_in, const sim::Scenario& scenario, c
   rep.completed = st == PipelineState::finished;
   rep.sim_time_s = end_t;
   rep.metrics = end_metrics;
+  // The threads' CPU times are read as each thread ends: after the stop, not at the run's end.
+  rep.metrics.thread_cpu_s = pipeline->metrics().thread_cpu_s;
   rep.measured_weld = pipeline->weld_progress();
   rep.frames = rep.metrics.frames;
   rep.frames_valid = rep.metrics.frames_valid;

@@ -2,8 +2,8 @@
 # seamtrackd --weld FILE (issue 21): one seam taught in the base frame, run as a job of one
 # weld on the simulated cell in real time: moved to its scan pose, its start searched along
 # the taught direction (the start taught 2.5 mm short of the true one), back onto the found
-# start, tracked with the arc on to the taught end (length_mm). Bad taught files and a joint
-# that is not the cell's exit 1 with the reason.
+# start, tracked with the arc on to the taught end (length_mm); and without the search
+# (search: false). Bad taught files and a joint that is not the cell's exit 1 with the reason.
 set -u
 bin=$1; src=$2
 . "$src/tests/programs/lib.bash"
@@ -35,6 +35,22 @@ found=$(grep -oE "start found at \[[-0-9.]+, [-0-9.]+, [-0-9.]+\] mm" "$err" | h
 welded=$(grep -oE "weld: [0-9.]+ mm welded" "$err" | tail -1 | grep -oE "[0-9.]+")
 /usr/bin/python3 -c "import sys; w = float(sys.argv[1]); sys.exit(0 if 86 <= w <= 89 else 1)" "${welded:-nan}" ||
   fail "welded ${welded:-none} mm, expected 86-89 mm (from the true start at -120 to the taught end at -32.5)"
+
+# search: false: no search phase; tracking begins at the scan pose of the taught start (2.5 mm
+# short of the plates: APPROACH creeps on to the first valid frames), the arc on at the
+# measured start, off at the taught end.
+sed 's/^length_mm: 90$/length_mm: 90\nsearch: false/' "$work/seam.yaml" > "$work/nosearch.yaml"
+grep -q "^search: false" "$work/nosearch.yaml" || fail "the test's search: false file was not written"
+expect_exit 0 "taught seam without a search" "$bin/seamtrackd" --config "$cell" --scenario "$work/short.yaml" \
+  --weld "$work/nosearch.yaml" --start --once --log-level info
+expect_line "$err" "seam 'root pass' taught at .*; start as taught" "the taught seam logged without a search"
+expect_line "$err" "job: weld 1/1 root pass: move to the scan pose" "no search: moved to the scan pose"
+expect_line "$err" "job: weld 1/1 root pass: track, arc on once on the seam" "no search: tracked"
+expect_line "$err" "job 'root pass' FINISHED after [0-9.]+ s: 1 of 1 welds finished" "no search: finished"
+grep -q "search the start" "$err" && fail "search: false: a search phase ran"
+welded=$(grep -oE "weld: [0-9.]+ mm welded" "$err" | tail -1 | grep -oE "[0-9.]+")
+/usr/bin/python3 -c "import sys; w = float(sys.argv[1]); sys.exit(0 if 86 <= w <= 89 else 1)" "${welded:-nan}" ||
+  fail "search: false: welded ${welded:-none} mm, expected 86-89 mm (from the plates' start at -120 to the taught end)"
 
 # A taught file with mistakes: every one named, exit 1, nothing moves.
 cat > "$work/bad.yaml" <<'YAML'

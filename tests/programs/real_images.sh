@@ -8,7 +8,7 @@
 set -u
 bin=$1; src=$2
 . "$src/tests/programs/lib.bash"
-dir="$src/../shared/data/real-stripes"
+dir="${SEAMTRACK_REAL_STRIPES:-$src/../shared/data/real-stripes}"
 if [ ! -d "$dir" ]; then
   if [ "${CI:-}" = "true" ]; then echo "FAIL: CI=true and $dir is missing" >&2; exit 1; fi
   echo "*** no $dir: the real-image test is SKIPPED ***" >&2; exit 0

@@ -5,10 +5,41 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <string>
+#include <system_error>
 #include <vector>
 
 namespace seamtrack::test {
+
+/// The real laser-stripe images: ../shared/data/real-stripes beside the source tree, or
+/// $SEAMTRACK_REAL_STRIPES (tests/programs/real_images_missing.sh points it at nothing).
+inline std::string real_stripes_dir() {
+  const char* d = std::getenv("SEAMTRACK_REAL_STRIPES");
+  return d != nullptr && *d != '\0' ? std::string(d) : std::string(SEAMTRACK_SOURCE_DIR) + "/../shared/data/real-stripes";
+}
+
+/// CI=true: a test that needs data fails when the data is missing.
+inline bool on_ci() {
+  const char* ci = std::getenv("CI");
+  return ci != nullptr && std::string(ci) == "true";
+}
+
+/// Whether the real images are there. If not: the test fails on CI (CI=true) and elsewhere
+/// says loudly that `what` is not checked (the caller then returns or skips).
+inline bool have_real_stripes(const std::string& what) {
+  const std::string d = real_stripes_dir();
+  std::error_code ec;
+  if (std::filesystem::is_directory(d, ec)) return true;
+  if (on_ci()) {
+    ADD_FAILURE() << "CI=true and the real images are missing: " << d << " (" << what << ")";
+  } else {
+    std::fprintf(stderr, "\n*** %s not found: %s is NOT checked (SKIPPED) ***\n\n", d.c_str(), what.c_str());
+  }
+  return false;
+}
 
 /// `text` with the first occurrence of `from` replaced by `to`; a missing `from` is a test bug.
 inline std::string replaced(std::string text, const std::string& from, const std::string& to) {

@@ -8,6 +8,8 @@
 #include "seamtrack/hal/clock.hpp"
 #include "seamtrack/sim/sim_cell.hpp"
 
+#include "test_support.hpp"
+
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -792,12 +794,12 @@ TEST(CenterLineApi, BadInputGivesNoLine) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Real images (/work/shared/data/real-stripes): every one gives a centre line, cold and
+// Real images (../shared/data/real-stripes): every one gives a centre line, cold and
 // tracked (the cold result as the prior) alike.
 
 TEST(CenterLineReal, EveryImageGivesACentreLine) {
-  const std::string dir = "/work/shared/data/real-stripes";
-  if (!std::filesystem::exists(dir)) GTEST_SKIP() << dir << " not found";
+  const std::string dir = test::real_stripes_dir();
+  if (!test::have_real_stripes("the centre line on the real images")) GTEST_SKIP() << dir << " not found";
   std::vector<std::string> files;
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     if (e.path().extension() == ".png") files.push_back(e.path().string());

@@ -10,6 +10,8 @@
 #include "seamtrack/extract/features.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 
+#include "test_support.hpp"
+
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -838,16 +840,11 @@ bool barycentre(const std::string& file, CenterLine& line) {
 
 // The real images are missing: a failure in CI (CI=true), a loud skip elsewhere.
 void missing_real_data() {
-  const char* ci = std::getenv("CI");
-  if (ci != nullptr && std::string(ci) == "true") {
-    FAIL() << "CI=true and ../shared/data/real-stripes is missing";
-  }
-  GTEST_SKIP() << "*** ../shared/data/real-stripes not found: SKIPPED ***";
+  if (!test::have_real_stripes("the features on the real images")) GTEST_SKIP() << "the real images are missing";
+  FAIL() << "the real images are there but could not be read";
 }
 
-std::string real(const char* f) {
-  return std::string(SEAMTRACK_SOURCE_DIR) + "/../shared/data/real-stripes/" + f;
-}
+std::string real(const char* f) { return test::real_stripes_dir() + "/" + f; }
 
 }  // namespace
 

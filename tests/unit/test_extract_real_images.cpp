@@ -8,6 +8,8 @@
 // CI=true and are skipped loudly elsewhere.
 #include "seamtrack/extract/extractor.hpp"
 
+#include "test_support.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -23,24 +25,11 @@ namespace {
 using namespace seamtrack;
 using namespace seamtrack::extract;
 
-const std::string kData = std::string(SEAMTRACK_SOURCE_DIR) + "/../shared/data/real-stripes/";
+const std::string kData = test::real_stripes_dir() + "/";
 const std::string kLabels = std::string(SEAMTRACK_SOURCE_DIR) + "/tests/data/real-stripes-labels.json";
 
-bool in_ci() {
-  const char* ci = std::getenv("CI");
-  return ci != nullptr && std::string(ci) == "true";
-}
-
 // True when the data is there; otherwise fails (CI) or reports the skip.
-bool have_data() {
-  if (std::filesystem::is_directory(kData)) return true;
-  if (in_ci()) {
-    ADD_FAILURE() << "CI=true and the real images are missing: " << kData;
-  } else {
-    std::fprintf(stderr, "\n*** %s not found: the real-image tests are SKIPPED ***\n\n", kData.c_str());
-  }
-  return false;
-}
+bool have_data() { return test::have_real_stripes("the extractor's answers on the real images"); }
 
 Joint joint_of(const std::string& s) {
   if (s == "v_groove") return Joint::v_groove;

@@ -75,6 +75,11 @@ TEST_P(ScenarioWeld, TheArcBurnsFromTheSeamsStartToItsEnd) {
   // between the last frame that saw the joint and the first that did not.
   EXPECT_LE(std::abs(rep.weld->end_gap_mm), 1.0) << name;
   EXPECT_NEAR(rep.weld->welded_mm, rep.seam_length_mm, 2.0) << name;
+  EXPECT_TRUE(rep.weld->off_seen) << name << ": the arc was still on when the run ended";
+  // Each of the five threads ran and had its CPU time read when it ended (the daemon's
+  // "CPU per frame" line).
+  for (std::size_t i = 0; i < rep.metrics.thread_cpu_s.size(); ++i)
+    EXPECT_GT(rep.metrics.thread_cpu_s[i], 0.0) << name << ": thread " << i;
   // Each scenario's own bound is in its own test; none of them is worse than this.
   EXPECT_LE(rep.tracking_error_mm.max, 0.75) << name;
 }

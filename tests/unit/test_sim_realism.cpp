@@ -35,12 +35,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path real_dir() { return fs::path(SEAMTRACK_SOURCE_DIR) / ".." / "shared" / "data" / "real-stripes"; }
+fs::path real_dir() { return fs::path(test::real_stripes_dir()); }
 
-bool on_ci() {
-  const char* ci = std::getenv("CI");
-  return ci != nullptr && std::strcmp(ci, "true") == 0;
-}
+bool on_ci() { return test::on_ci(); }
 
 /// The real images' statistics, by file name (empty when the folder is missing).
 const std::map<std::string, StripeStats>& real_stats() {
