@@ -76,9 +76,9 @@ if completed == "true":
     assert j["tracking_error_mm"]["max"] <= 0.3 and j["tracking_error_mm"]["mean"] <= 0.1, j
     assert j["tracked_length_mm"] > 110 - 70, j
     # The torch starts before the seam: the arc goes on within 1 mm of the seam's start, and
-    # off within 5 mm of its end (issue 21 asks 1 mm: docs/pipeline.md "Known limits").
+    # off within 1 mm of its end (issue 21; docs/pipeline.md "Known limits").
     assert 0 <= j["weld"]["start_gap_mm"] <= 1.0, j["weld"]
-    assert abs(j["weld"]["end_gap_mm"]) <= 5, j["weld"]
+    assert abs(j["weld"]["end_gap_mm"]) <= 1.0, j["weld"]
 PY
 }
 
